@@ -1,0 +1,52 @@
+"""chase_escape: adversarial chase-and-escape locomotion (Tang, Tan & Harada) as a PettingZoo env.
+
+>>> import chase_escape
+>>> env = chase_escape.parallel_env(chaser="unicycle", scenario="cone")
+>>> obs, infos = env.reset(seed=0)
+>>> sorted(obs)
+['chaser_0', 'escapee_0']
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from .env import CHASER, ESCAPEE, ChaseEscapeEnv
+from .render import record_episode, save_video
+from .robots import DotBotConfig, LaikagoConfig, UnicycleConfig
+from .scenarios import SCENARIOS, Circular, Cone, Learned, Sine, StaticZigzag, Zigzag
+
+__version__ = "0.1.0"
+
+
+def parallel_env(**kwargs: Any) -> ChaseEscapeEnv:
+    """The PettingZoo ``ParallelEnv``; keywords as :class:`ChaseEscapeEnv`."""
+    return ChaseEscapeEnv(**kwargs)
+
+
+def env(**kwargs: Any):
+    """The AEC view, through PettingZoo's own ``parallel_to_aec`` conversion."""
+    return parallel_to_aec(ChaseEscapeEnv(**kwargs))
+
+
+__all__ = [
+    "CHASER",
+    "ESCAPEE",
+    "SCENARIOS",
+    "ChaseEscapeEnv",
+    "Circular",
+    "Cone",
+    "DotBotConfig",
+    "LaikagoConfig",
+    "Learned",
+    "Sine",
+    "StaticZigzag",
+    "UnicycleConfig",
+    "Zigzag",
+    "env",
+    "parallel_env",
+    "record_episode",
+    "save_video",
+]

@@ -1,0 +1,364 @@
+"""ChaseEscapeEnv: the chase-and-escape game of Tang, Tan and Harada as a PettingZoo ``ParallelEnv``.
+
+A chaser (the Unitree Laikago quadruped in PyBullet, or a kinematic unicycle) tries to come within
+``d_min`` of an escapee dot-bot.
+
+==================  =========================================================================
+agents              ``["chaser_0", "escapee_0"]``
+chaser action       ``Box(-1, 1, (12,))`` Laikago: desired angles ``q_ref + 0.5 a`` (rad), PD
+                    control; ``Box(-1, 1, (2,))`` unicycle: ``v = 3 (a0+1)/2`` m/s, ``w = 1.5 a1``
+chaser observation  Laikago 27-D: 12 joint angles (rad), 12 joint velocities x 0.1 (rad/s),
+                    escapee position in the base frame (3, m). Unicycle 5-D: ``v, w``, escapee (3)
+escapee action      ``Box(-1, 1, (2,))``: twist ``(v, w) = (2 a0 m/s, 2 a1 rad/s)``; used only in
+                    the ``learned`` scenario (elsewhere validated, then ignored)
+escapee observation 3-D: chaser base (x, y) in the dot-bot's frame (m), chaser heading minus the
+                    dot-bot's (rad)
+state               chaser state (Laikago 37, unicycle 5), escapee (x, y, yaw), step / max_steps
+rewards             Eq. 1 for the chaser (symmetry term left to the rollout API), d_t - d_{t-1}
+                    for the escapee; every term by name in ``infos``
+==================  =========================================================================
+
+Modes: ``"chase"`` ends the episode when the chaser falls; ``"escape"`` (escapee training) runs
+to ``max_steps`` whatever happens. A catch (``d_t <= d_min``) re-places the escapee by the
+scenario's rule and the episode goes on (the ``sine`` scenario ends instead); the jump in
+distance of a re-placement is never rewarded. Out-of-range finite actions are clipped to
+``[-1, 1]``; malformed ones raise ``ValueError`` / ``TypeError`` naming the agent, before any state
+changes. See ``docs/env.md`` for the full reference.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from . import render as _render
+from .geometry import Pose2D, wrap_angle
+from .rewards import chaser_reward, escapee_reward
+from .robots import DotBot, DotBotConfig, chaser_config
+from .robots.laikago import LaikagoConfig
+from .scenarios import scenario_config
+from .world import SIM_TIMESTEP, World
+
+CHASER, ESCAPEE = "chaser_0", "escapee_0"
+MODES = ("chase", "escape")
+RESET_OPTIONS = ("d_min",)
+
+
+class ChaseEscapeEnv(ParallelEnv):
+    """Chaser vs escapee over PyBullet.
+
+    Args:
+        chaser: ``"laikago"``, ``"unicycle"`` or a ``LaikagoConfig`` / ``UnicycleConfig``.
+        scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"zigzag"``, ``"sine"``,
+            ``"learned"`` or a scenario config (see :mod:`chase_escape.scenarios`).
+        mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
+        max_steps: episode length in env steps; ``None`` takes the scenario's (2000, sine 10000).
+        d_min: catch distance (m); ``reset(options={"d_min": x})`` changes it per episode.
+        catch_bonus: w1 of Eq. 1.
+        pose_weight: w2 of Eq. 1.
+        action_repeat: 0.002 s simulation steps per env step (1: control at 500 Hz).
+        escapee: the dot-bot's numbers.
+        render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (GUI).
+        render_size: ``(width, height)`` of rgb_array frames.
+        num_solver_iterations: PyBullet solver iterations (PyBullet's default 50).
+    """
+
+    metadata = {
+        "name": "chase_escape_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 50,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        chaser: Any = "laikago",
+        scenario: Any = "cone",
+        mode: str = "chase",
+        max_steps: int | None = None,
+        d_min: float = 0.5,
+        catch_bonus: float = 1.0,
+        pose_weight: float = 0.0005,
+        action_repeat: int = 1,
+        escapee: DotBotConfig = DotBotConfig(),
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (320, 240),
+        num_solver_iterations: int = 50,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: expected None, 'rgb_array' or 'human', got {render_mode!r}")
+        if int(action_repeat) < 1:
+            raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
+        self.chaser_config = chaser_config(chaser)
+        self.scenario = scenario_config(scenario)
+        self.mode = mode
+        self.max_steps = int(max_steps if max_steps is not None else self.scenario.max_steps)
+        self.default_d_min = self.d_min = _check_d_min(d_min)
+        self.catch_bonus = float(catch_bonus)
+        self.pose_weight = float(pose_weight)
+        self.action_repeat = int(action_repeat)
+        self.dt = SIM_TIMESTEP * self.action_repeat
+        self.render_mode = render_mode
+        self.render_size = tuple(render_size)
+
+        self.world = World(gui=render_mode == "human", num_solver_iterations=num_solver_iterations)
+        self.chaser = self.chaser_config.build(self.world)
+        self.escapee = DotBot(escapee)
+        self._escapee_marker = self.world.add_marker(_render.SPHERE, (0.9, 0.1, 0.1, 1), radius=0.12)
+        self.world.snapshot()
+
+        self.possible_agents = [CHASER, ESCAPEE]
+        self.agents: list[str] = []
+        n_obs = self.chaser.own_obs_dim + 3
+        self._obs_spaces = {
+            CHASER: spaces.Box(-np.inf, np.inf, (n_obs,), np.float32),
+            ESCAPEE: spaces.Box(-np.inf, np.inf, (3,), np.float32),
+        }
+        self._act_spaces = {
+            CHASER: spaces.Box(-1.0, 1.0, (self.chaser.action_dim,), np.float32),
+            ESCAPEE: spaces.Box(-1.0, 1.0, (2,), np.float32),
+        }
+        self.state_space = spaces.Box(-np.inf, np.inf, (self.chaser.state_dim + 4,), np.float32)
+        self._rng: np.random.Generator | None = None
+        self._ended: str | None = "reset() has not been called yet"
+
+    # --- PettingZoo API ------------------------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._obs_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._act_spaces[agent]
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        self.d_min = self.default_d_min
+        for key, value in (options or {}).items():
+            if key == "d_min":
+                self.d_min = _check_d_min(value)
+            else:
+                warnings.warn(
+                    f"reset(options=...): unknown key {key!r} ignored; known: {RESET_OPTIONS}", stacklevel=2
+                )
+        self.world.restore(park_body=self.chaser.park())
+        self.chaser.reset()
+        start = self.chaser.pose2d()
+        self._plan = self.scenario.begin(self._rng, start)
+        self.escapee.pose = self._plan.place(start)
+        self.steps = 0
+        self.catches = 0
+        self._d_prev = self._distance(start)
+        self.agents = self.possible_agents[:]
+        self._ended = None
+        self._trails: tuple[list, list] = ([], [])
+        if self.render_mode is not None:
+            self._record_trails(start)
+        e = self.escapee.pose
+        heading_error = wrap_angle(math.atan2(e.y - start.y, e.x - start.x) - start.yaw)
+        info = self._common_info(start, self._d_prev, heading_error, False, False, False)
+        info["physics_error"] = False
+        return self._observations(start), {CHASER: dict(info), ESCAPEE: dict(info)}
+
+    def step(self, actions: dict[str, Any]):
+        if self._ended is not None:
+            raise RuntimeError(f"step() called but the episode is over ({self._ended}); call reset() first")
+        a_chaser, a_escapee = self._check_actions(actions)
+        q_des = self.chaser.desired_angles(a_chaser)
+        acts = self.scenario.escapee_acts
+        v, omega = self.escapee.twist(a_escapee) if acts else (0.0, 0.0)
+        dt = SIM_TIMESTEP
+        for _ in range(self.action_repeat):
+            self.chaser.sim_step(q_des, dt)
+            if acts:
+                self.escapee.step(v, omega, dt)
+            else:
+                self.escapee.pose = self._plan.move(self.escapee.pose, dt)
+        self.steps += 1
+
+        pose = self.chaser.pose2d()
+        d = self._distance(pose)
+        e = self.escapee.pose
+        heading_error = wrap_angle(math.atan2(e.y - pose.y, e.x - pose.x) - pose.yaw)
+        caught = d <= self.d_min
+        r_chaser, chaser_terms = chaser_reward(
+            self._d_prev, d, heading_error, caught,
+            self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
+        )  # fmt: skip
+        r_escapee, escapee_terms = escapee_reward(self._d_prev, d)
+        fell = self.chaser.fallen()
+        escaped = False
+        d_next = d
+        reason = "chaser fell" if fell and self.mode == "chase" else None
+        if caught:
+            self.catches += 1
+            if self.scenario.end_on_catch:
+                reason = reason or "escapee caught"
+            else:  # re-place; the next step's progress starts from the new distance
+                self.escapee.pose = self._plan.place(pose)
+                d_next = self._distance(pose)
+        limit = self.scenario.escape_distance
+        if limit is not None and d > limit:
+            escaped = True
+            reason = reason or "escapee escaped"
+        if reason is None and self.steps >= self.max_steps:
+            reason = "time limit"
+            escaped = escaped or self.scenario.end_on_catch  # not caught in time (paper, sine test)
+        self._d_prev = d_next
+
+        obs = self._observations(pose)
+        physics_error = not math.isfinite(obs[CHASER].sum())  # NaN / inf anywhere (or a float32 overflow)
+        if physics_error:  # a blown-up simulation ends the episode with a clean observation
+            obs[CHASER] = np.nan_to_num(obs[CHASER], nan=0.0, posinf=0.0, neginf=0.0)
+            reason = "physics error"
+            r_chaser = r_escapee = 0.0
+        truncated = reason == "time limit"
+        terminated = reason is not None and not truncated
+        if self.render_mode is not None:
+            self._record_trails(pose)
+
+        info = self._common_info(pose, d, heading_error, caught, fell, escaped)
+        info["physics_error"] = physics_error
+        rewards = {CHASER: float(r_chaser), ESCAPEE: float(r_escapee)}
+        terms = {CHASER: terminated, ESCAPEE: terminated}
+        truncs = {CHASER: truncated, ESCAPEE: truncated}
+        infos = {CHASER: info | chaser_terms, ESCAPEE: info | escapee_terms}
+        if reason is not None:
+            self.agents = []
+            self._ended = f"{reason} at step {self.steps}"
+        return obs, rewards, terms, truncs, infos
+
+    def state(self) -> np.ndarray:
+        e = self.escapee.pose
+        extra = (e.x, e.y, e.yaw, self.steps / self.max_steps)
+        return np.concatenate((self.chaser.state(), extra)).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            warnings.warn("render() called with render_mode=None; pass render_mode='rgb_array'", stacklevel=2)
+            return None
+        self._show_markers()
+        if self.render_mode == "human":
+            return None
+        return _render.frame(self.world.client, self._trails, self.render_size)
+
+    def close(self) -> None:
+        """Release the PyBullet client; calling it twice is harmless."""
+        world = getattr(self, "world", None)
+        if world is not None:
+            world.close()
+        self.agents = []
+        self._ended = "the env is closed"
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: pybullet may already be gone
+            pass
+
+    # --- mirror maps for the symmetry term of Eq. 1 --------------------------------------------
+    def mirror_observation(self, obs: np.ndarray) -> np.ndarray:
+        """Psi_s for the chaser: the observation mirrored across the sagittal plane."""
+        return self.chaser.mirror_observation(obs)
+
+    def mirror_action(self, action: np.ndarray) -> np.ndarray:
+        """Psi_a for the chaser: the (normalised) action mirrored across the sagittal plane."""
+        return self.chaser.mirror_action(action)
+
+    # --- internals -----------------------------------------------------------------------------
+    def _distance(self, chaser: Pose2D) -> float:
+        e = self.escapee.pose
+        return math.hypot(e.x - chaser.x, e.y - chaser.y)
+
+    def _observations(self, chaser: Pose2D) -> dict[str, np.ndarray]:
+        e = self.escapee.pose
+        return {
+            CHASER: self.chaser.observation((e.x, e.y, self.escapee.config.height)),
+            ESCAPEE: np.array(self.escapee.observation(chaser), dtype=np.float32),
+        }
+
+    def _common_info(
+        self, pose: Pose2D, d: float, heading_error: float, caught: bool, fell: bool, escaped: bool
+    ) -> dict[str, Any]:
+        e = self.escapee.pose
+        return {
+            "distance": d,
+            "heading_error": heading_error,
+            "chaser_speed": self.chaser.speed(),
+            "caught": caught,
+            "catches": self.catches,
+            "fell": fell,
+            "escaped": escaped,
+            "d_min": self.d_min,
+            "step": self.steps,
+            "chaser_pose": pose,
+            "escapee_pose": e,
+        }
+
+    def _check_actions(self, actions: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        if type(actions) is not dict or len(actions) != 2 or CHASER not in actions or ESCAPEE not in actions:
+            if not isinstance(actions, dict):
+                raise TypeError(f"step(): expected a dict {{agent: action}}, got {type(actions).__name__}")
+            missing = [a for a in self.agents if a not in actions]
+            unknown = [a for a in actions if a not in self.agents]
+            if missing or unknown:
+                raise KeyError(
+                    f"step(): expected actions for exactly {self.agents}; "
+                    f"missing {missing}, unknown {unknown}"
+                )
+        return (
+            _check_action(CHASER, actions[CHASER], self._act_spaces[CHASER].shape),
+            _check_action(ESCAPEE, actions[ESCAPEE], (2,)),
+        )
+
+    def _record_trails(self, pose: Pose2D) -> None:
+        e = self.escapee.pose
+        self._trails[0].append((pose.x, pose.y))
+        self._trails[1].append((e.x, e.y))
+
+    def _show_markers(self) -> None:
+        self.chaser.show()
+        _render.place_marker(
+            self.world.client, self._escapee_marker, self.escapee.pose, self.escapee.config.height
+        )
+
+
+def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """The action as a real array in [-1, 1] (clipped if it was finite but out of range).
+
+    The common case, a float array of the right shape inside the box, costs two numpy calls; it is
+    returned as is (the env never writes into it). Anything else gets a clear error.
+    """
+    arr = action if type(action) is np.ndarray else np.asarray(action)
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(
+            f"{agent}: expected a real-valued action array of shape {shape}, got dtype {arr.dtype}"
+        )
+    if arr.shape != shape:
+        raise ValueError(f"{agent}: expected an action of shape {shape}, got shape {arr.shape}")
+    if (np.abs(arr) <= 1.0).all():  # also False for NaN and inf
+        return arr
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{agent}: expected finite action values, got {arr.tolist()}")
+    return np.minimum(np.maximum(arr, -1.0), 1.0)
+
+
+def _check_d_min(value: Any) -> float:
+    try:
+        d_min = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"d_min: expected a positive number of metres, got {value!r}") from None
+    if not (math.isfinite(d_min) and d_min > 0):
+        raise ValueError(f"d_min: expected a positive finite number of metres, got {value!r}")
+    return d_min
+
+
+__all__ = ["CHASER", "ESCAPEE", "ChaseEscapeEnv", "LaikagoConfig"]

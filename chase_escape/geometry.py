@@ -1,0 +1,71 @@
+"""Planar poses and frame changes shared by the robots, the scenarios and the env.
+
+Everything here is plain ``math`` on floats: these run every control step, where numpy's
+per-call overhead on 2- and 3-vectors would dominate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+
+class Pose2D(NamedTuple):
+    """A pose in the horizontal plane: position (m) and heading ``yaw`` (rad, CCW from +x)."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle to ``[-pi, pi)``."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def yaw_from_quaternion(q: tuple[float, float, float, float]) -> float:
+    """Heading of a body's x-axis projected onto the ground plane, from an ``(x, y, z, w)`` quaternion."""
+    x, y, z, w = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def up_z_from_quaternion(q: tuple[float, float, float, float]) -> float:
+    """World z-component of a body's up (z) axis: 1 upright, 0 on its side, -1 upside down."""
+    x, y, _, _ = q
+    return 1.0 - 2.0 * (x * x + y * y)
+
+
+def world_to_body(
+    q: tuple[float, float, float, float], d: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Express a world-frame vector ``d`` in the frame of a body with orientation ``q`` (R^T d)."""
+    x, y, z, w = q
+    # Rows of R^T are the columns of the rotation matrix R(q).
+    r00 = 1 - 2 * (y * y + z * z)
+    r10 = 2 * (x * y + w * z)
+    r20 = 2 * (x * z - w * y)
+    r01 = 2 * (x * y - w * z)
+    r11 = 1 - 2 * (x * x + z * z)
+    r21 = 2 * (y * z + w * x)
+    r02 = 2 * (x * z + w * y)
+    r12 = 2 * (y * z - w * x)
+    r22 = 1 - 2 * (x * x + y * y)
+    dx, dy, dz = d
+    return (
+        r00 * dx + r10 * dy + r20 * dz,
+        r01 * dx + r11 * dy + r21 * dz,
+        r02 * dx + r12 * dy + r22 * dz,
+    )
+
+
+def planar_to_local(origin: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """Coordinates of the world point ``(x, y)`` in the planar frame of ``origin``."""
+    dx, dy = x - origin.x, y - origin.y
+    c, s = math.cos(origin.yaw), math.sin(origin.yaw)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def local_to_planar(origin: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """World coordinates of the point ``(x, y)`` given in the planar frame of ``origin``."""
+    c, s = math.cos(origin.yaw), math.sin(origin.yaw)
+    return origin.x + c * x - s * y, origin.y + s * x + c * y

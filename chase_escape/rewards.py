@@ -1,0 +1,40 @@
+"""Reward terms (paper Eq. 1 and "Learn to Escape"), each returned by name for ``infos``.
+
+Chaser, Eq. 1::
+
+    r = e^{-|theta_t|} (d_{t-1} - d_t)          progress, discounted by the heading error theta
+      + w1 [d_t <= d_min]                         catch bonus
+      - w2 ||pi_p(s_t) - q_bar||                  pose deviation of the commanded joint angles
+      - w3 ||pi_p(s_t) - Psi_a(pi_p(Psi_s(s_t)))||   symmetry (needs the policy: applied by the
+                                                  rollout API, not by the env)
+
+Escapee: ``r = d_t - d_{t-1}``. Distances are horizontal, base to dot-bot.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def chaser_reward(
+    d_prev: float,
+    d: float,
+    heading_error: float,
+    caught: bool,
+    pose_deviation: float,
+    catch_bonus: float,
+    pose_weight: float,
+) -> tuple[float, dict[str, float]]:
+    """Eq. 1 without the symmetry term: ``(total, {"reward_progress", "reward_catch", "reward_pose"})``."""
+    terms = {
+        "reward_progress": math.exp(-abs(heading_error)) * (d_prev - d),
+        "reward_catch": catch_bonus if caught else 0.0,
+        "reward_pose": -pose_weight * pose_deviation,
+    }
+    return terms["reward_progress"] + terms["reward_catch"] + terms["reward_pose"], terms
+
+
+def escapee_reward(d_prev: float, d: float) -> tuple[float, dict[str, float]]:
+    """``d_t - d_{t-1}``: ``(total, {"reward_distance"})``."""
+    r = d - d_prev
+    return r, {"reward_distance": r}

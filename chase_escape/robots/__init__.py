@@ -1,0 +1,42 @@
+"""Chaser robots and the escapee dot-bot.
+
+A chaser is chosen by name (``"laikago"``, ``"unicycle"``) or by passing its frozen config
+dataclass (e.g. ``LaikagoConfig(kp=200)``); :func:`chaser_config` resolves either.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Union
+
+from .dotbot import DotBot, DotBotConfig, unicycle_step
+from .laikago import Laikago, LaikagoConfig
+from .unicycle import Unicycle, UnicycleConfig
+
+ChaserConfig = Union[LaikagoConfig, UnicycleConfig]
+CHASERS: dict[str, type] = {"laikago": LaikagoConfig, "unicycle": UnicycleConfig}
+
+
+def chaser_config(chaser: str | ChaserConfig, **overrides: Any) -> ChaserConfig:
+    """Resolve a chaser name or config, applying keyword overrides to its fields."""
+    if isinstance(chaser, str):
+        if chaser not in CHASERS:
+            raise ValueError(f"chaser: expected one of {sorted(CHASERS)}, got {chaser!r}")
+        chaser = CHASERS[chaser]()
+    elif not isinstance(chaser, tuple(CHASERS.values())):
+        raise TypeError(f"chaser: expected a name or LaikagoConfig / UnicycleConfig, got {chaser!r}")
+    return dataclasses.replace(chaser, **overrides) if overrides else chaser
+
+
+__all__ = [
+    "CHASERS",
+    "ChaserConfig",
+    "DotBot",
+    "DotBotConfig",
+    "Laikago",
+    "LaikagoConfig",
+    "Unicycle",
+    "UnicycleConfig",
+    "chaser_config",
+    "unicycle_step",
+]

@@ -1,0 +1,102 @@
+"""Malformed input raises a clear error naming the agent, and the env stays usable."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import chase_escape
+
+GOOD = {"chaser_0": np.zeros(2), "escapee_0": np.zeros(2)}
+
+BAD_ACTIONS = [
+    ({"chaser_0": np.array([np.nan, 0.0])}, ValueError, r"chaser_0: expected finite"),
+    ({"escapee_0": np.array([np.inf, 0.0])}, ValueError, r"escapee_0: expected finite"),
+    (
+        {"chaser_0": np.zeros(3)},
+        ValueError,
+        r"chaser_0: expected an action of shape \(2,\), got shape \(3,\)",
+    ),
+    ({"escapee_0": np.zeros((1, 2))}, ValueError, r"escapee_0: expected an action of shape"),
+    ({"chaser_0": np.array(["a", "b"])}, TypeError, r"chaser_0: expected a real-valued action"),
+    ({"escapee_0": np.array([1 + 1j, 0])}, TypeError, r"escapee_0: expected a real-valued action"),
+    ({"escapee_0": None}, TypeError, r"escapee_0: expected a real-valued action"),
+]
+
+
+@pytest.fixture
+def env(make_env):
+    env = make_env(chaser="unicycle", scenario="cone", max_steps=20)
+    env.reset(seed=0)
+    return env
+
+
+@pytest.mark.parametrize("patch,error,message", BAD_ACTIONS)
+def test_bad_action_raises_and_leaves_env_usable(env, patch, error, message):
+    before = (env.steps, env.chaser.pose, env.escapee.pose)
+    with pytest.raises(error, match=message):
+        env.step({**GOOD, **patch})
+    assert (env.steps, env.chaser.pose, env.escapee.pose) == before
+    obs, *_ = env.step(GOOD)
+    assert env.steps == 1 and np.isfinite(obs["chaser_0"]).all()
+
+
+def test_missing_and_unknown_agents(env):
+    with pytest.raises(KeyError, match=r"missing \['escapee_0'\]"):
+        env.step({"chaser_0": np.zeros(2)})
+    with pytest.raises(KeyError, match=r"unknown \['chaser_1'\]"):
+        env.step({**GOOD, "chaser_1": np.zeros(2)})
+    with pytest.raises(TypeError, match="expected a dict"):
+        env.step([np.zeros(2), np.zeros(2)])
+    env.step(GOOD)
+
+
+def test_out_of_range_actions_are_clipped(env):
+    env.step({"chaser_0": np.array([7.0, -9.0]), "escapee_0": np.zeros(2)})
+    assert (env.chaser.v, env.chaser.omega) == (3.0, -1.5)
+
+
+def test_step_before_reset_and_after_the_end(make_env):
+    env = make_env(chaser="unicycle", max_steps=3)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(GOOD)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(GOOD)
+    with pytest.raises(RuntimeError, match="episode is over \\(time limit at step 3\\)"):
+        env.step(GOOD)
+    env.reset(seed=0)
+    env.step(GOOD)
+
+
+def test_bad_constructor_and_reset_arguments(make_env):
+    with pytest.raises(ValueError, match="chaser: expected one of"):
+        chase_escape.parallel_env(chaser="spot")
+    with pytest.raises(ValueError, match="mode: expected one of"):
+        chase_escape.parallel_env(chaser="unicycle", mode="flee")
+    env = make_env(chaser="unicycle")
+    with pytest.raises(ValueError, match="d_min: expected a positive finite"):
+        env.reset(options={"d_min": -1})
+    with pytest.raises(TypeError, match="d_min: expected a positive number"):
+        env.reset(options={"d_min": "far"})
+    with pytest.warns(UserWarning, match="unknown key 'dmin'"):
+        env.reset(options={"dmin": 0.7})
+    env.step(GOOD)
+
+
+def test_physics_blow_up_never_yields_nan(make_env):
+    import pybullet as p
+
+    env = make_env(chaser="laikago", scenario="cone")
+    env.reset(seed=0)
+    cid = env.world.client
+    p.resetBaseVelocity(env.chaser.body, (1e300, 1e300, 1e300), (1e300, 0, 0), physicsClientId=cid)
+    env.chaser.read_state()
+    act = {"chaser_0": np.zeros(12), "escapee_0": np.zeros(2)}
+    obs, rew, term, _, info = env.step(act)
+    assert info["chaser_0"]["physics_error"] and term["chaser_0"] and env.agents == []
+    assert np.isfinite(obs["chaser_0"]).all() and rew == {"chaser_0": 0.0, "escapee_0": 0.0}
+    env.reset(seed=0)  # a reset recovers the world
+    obs, _, _, _, info = env.step(act)
+    assert np.isfinite(obs["chaser_0"]).all() and not info["chaser_0"]["physics_error"]
+    assert 0.45 < env.chaser.position[2] < 0.53

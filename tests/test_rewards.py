@@ -1,0 +1,99 @@
+"""Each reward term on hand-built states; catch and re-placement; Eq. 1 from the env."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from chase_escape.geometry import Pose2D, planar_to_local
+from chase_escape.rewards import chaser_reward, escapee_reward
+
+STILL = {"escapee_0": np.zeros(2)}
+
+
+def test_chaser_reward_terms():
+    total, terms = chaser_reward(
+        d_prev=2.0, d=1.9, heading_error=-0.4, caught=False, pose_deviation=3.0,
+        catch_bonus=1.5, pose_weight=0.01,
+    )  # fmt: skip
+    assert terms["reward_progress"] == pytest.approx(math.exp(-0.4) * 0.1)
+    assert terms["reward_catch"] == 0.0
+    assert terms["reward_pose"] == pytest.approx(-0.03)
+    assert total == pytest.approx(math.exp(-0.4) * 0.1 - 0.03)
+    _, caught_terms = chaser_reward(0.6, 0.45, 0.0, True, 0.0, 1.5, 0.01)
+    assert caught_terms["reward_catch"] == 1.5
+
+
+def test_escapee_reward():
+    total, terms = escapee_reward(d_prev=2.0, d=2.25)
+    assert total == terms["reward_distance"] == pytest.approx(0.25)
+
+
+def test_env_rewards_follow_eq1_on_a_hand_built_state(make_env):
+    env = make_env(chaser="unicycle", scenario="cone", catch_bonus=2.0)
+    env.reset(seed=0)
+    env.escapee.pose = Pose2D(3.0, 4.0, 0.0)
+    env._d_prev = 5.0
+    _, rew, _, _, info = env.step({"chaser_0": np.array([1.0, 0.0]), **STILL})
+    # full speed 3 m/s along +x for 0.002 s
+    d = math.hypot(3.0 - 0.006, 4.0)
+    theta = math.atan2(4.0, 3.0 - 0.006)
+    assert info["chaser_0"]["distance"] == pytest.approx(d)
+    assert info["chaser_0"]["heading_error"] == pytest.approx(theta)
+    assert rew["chaser_0"] == pytest.approx(math.exp(-theta) * (5.0 - d))
+    assert rew["escapee_0"] == pytest.approx(d - 5.0)
+    assert info["escapee_0"]["reward_distance"] == pytest.approx(d - 5.0)
+
+
+def test_laikago_pose_term_uses_commanded_angles(make_env):
+    env = make_env(chaser="laikago", scenario="cone", pose_weight=0.1)
+    env.reset(seed=0)
+    action = np.zeros(12)
+    action[[1, 4]] = 0.4  # both front upper legs +0.2 rad
+    _, _, _, _, info = env.step({"chaser_0": action, **STILL})
+    assert info["chaser_0"]["reward_pose"] == pytest.approx(-0.1 * math.hypot(0.2, 0.2))
+
+
+def test_catch_replaces_escapee_in_cone_without_rewarding_the_jump(make_env):
+    env = make_env(chaser="unicycle", scenario="cone", d_min=0.5)
+    env.reset(seed=1)
+    env.escapee.pose = Pose2D(0.4, 0.0, 0.0)
+    env._d_prev = 0.4
+    _, rew, term, trunc, info = env.step({"chaser_0": np.array([-1.0, 0.0]), **STILL})
+    assert info["chaser_0"]["caught"] and info["chaser_0"]["catches"] == 1
+    assert rew["chaser_0"] == pytest.approx(1.0)  # catch bonus only: no progress, no jump
+    assert not term["chaser_0"] and not trunc["chaser_0"] and env.agents
+    # re-placed in the cone relative to the chaser's current pose
+    e = env.escapee.pose
+    lx, ly = planar_to_local(env.chaser.pose2d(), e.x, e.y)
+    assert 2.0 <= math.hypot(lx, ly) <= 3.0
+    assert abs(math.degrees(math.atan2(ly, lx))) <= 30.0
+    _, rew2, _, _, info2 = env.step({"chaser_0": np.array([-1.0, 0.0]), **STILL})
+    assert not info2["chaser_0"]["caught"]
+    assert rew2["chaser_0"] == pytest.approx(0.0, abs=1e-12)  # standing still: no distance change
+
+
+def test_d_min_per_episode_via_reset_options(make_env):
+    env = make_env(chaser="unicycle", scenario="cone")
+    _, info = env.reset(seed=0, options={"d_min": 0.8})
+    assert info["chaser_0"]["d_min"] == 0.8
+    env.escapee.pose = Pose2D(0.7, 0.0, 0.0)
+    _, _, _, _, info = env.step({"chaser_0": np.array([-1.0, 0.0]), **STILL})
+    assert info["chaser_0"]["caught"]
+    _, info = env.reset(seed=0)
+    assert info["chaser_0"]["d_min"] == 0.5  # back to the default
+
+
+def test_pursuit_catches_static_targets(make_env):
+    from chase_escape.scripted import pursuit
+
+    env = make_env(chaser="unicycle", scenario="cone")
+    obs, _ = env.reset(seed=0)
+    total = 0.0
+    while env.agents:
+        obs, rew, _, _, info = env.step(pursuit(obs))
+        total += rew["chaser_0"]
+    assert info["chaser_0"]["catches"] >= 2
+    assert total > info["chaser_0"]["catches"] * 1.0  # bonuses plus positive progress
