@@ -13,6 +13,7 @@ from typing import Any
 
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from . import scripted
 from .env import CHASER, ESCAPEE, ChaseEscapeEnv
 from .render import record_episode, save_video
 from .robots import DotBotConfig, LaikagoConfig, UnicycleConfig
@@ -49,4 +50,5 @@ __all__ = [
     "parallel_env",
     "record_episode",
     "save_video",
+    "scripted",
 ]
