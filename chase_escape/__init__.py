@@ -15,9 +15,14 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from . import scripted
 from .env import CHASER, ESCAPEE, ChaseEscapeEnv
+from .escapees import EscapeePolicy, list_escapees, make_escapee, register_escapee, unregister_escapee
+from .evaluation import Evaluation, evaluate
+from .policies import MLPPolicy
 from .render import record_episode, save_video
 from .robots import DotBotConfig, LaikagoConfig, UnicycleConfig
+from .rollout import Episode, Transition, play, rollout
 from .scenarios import SCENARIOS, Circular, Cone, Learned, Sine, StaticZigzag, Zigzag
+from .wrappers import ChaserEnv, EscapeeEnv
 
 __version__ = "0.1.0"
 
@@ -37,18 +42,32 @@ __all__ = [
     "ESCAPEE",
     "SCENARIOS",
     "ChaseEscapeEnv",
+    "ChaserEnv",
     "Circular",
     "Cone",
     "DotBotConfig",
+    "Episode",
+    "EscapeeEnv",
+    "EscapeePolicy",
+    "Evaluation",
     "LaikagoConfig",
     "Learned",
+    "MLPPolicy",
     "Sine",
     "StaticZigzag",
+    "Transition",
     "UnicycleConfig",
     "Zigzag",
     "env",
+    "evaluate",
+    "list_escapees",
+    "make_escapee",
     "parallel_env",
+    "play",
     "record_episode",
+    "register_escapee",
+    "rollout",
     "save_video",
     "scripted",
+    "unregister_escapee",
 ]

@@ -1,0 +1,93 @@
+"""``evaluate``: many episodes of a chaser against one escapee or an ensemble, through an executor.
+
+Episode ``i`` uses the env seed ``seed + i``; with an ensemble, the escapee of episode ``i`` is
+drawn from a generator seeded by that seed, so the same call gives the same episodes on every
+executor. Escapee names are resolved here, in the calling process, so escapees registered at run
+time work on pool and Ray workers too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .escapees import make_escapee
+from .executors import EpisodeTask, SerialExecutor
+from .metrics import format_summary, summarize
+from .rollout import Episode
+
+
+class NamedEscapee:
+    """An escapee policy that keeps the name it was asked for (for reports)."""
+
+    def __init__(self, name: str, policy: Any) -> None:
+        self.name, self.policy = name, policy
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.policy.reset(rng)
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
+        return self.policy.act(observation, info)
+
+
+def resolve_escapee(spec: Any) -> NamedEscapee:
+    """A picklable, named escapee policy from anything ``make_escapee`` takes (``None``: static)."""
+    if isinstance(spec, NamedEscapee):
+        return spec
+    spec = "static" if spec is None else spec
+    name = spec if isinstance(spec, str) else type(spec).__name__
+    return NamedEscapee(name, make_escapee(spec))
+
+
+@dataclass
+class Evaluation:
+    episodes: list[Episode]
+    summary: dict[str, Any]
+
+    def __str__(self) -> str:
+        return format_summary(self.summary)
+
+
+def evaluation_tasks(
+    env_kwargs: dict[str, Any],
+    chaser: Any,
+    escapee: Any = None,
+    episodes: int = 10,
+    seed: int = 0,
+    options: dict[str, Any] | None = None,
+    symmetry_weight: float = 0.0,
+) -> list[EpisodeTask]:
+    pool = [resolve_escapee(e) for e in (escapee if isinstance(escapee, (list, tuple)) else [escapee])]
+    tasks = []
+    for i in range(episodes):
+        s = seed + i
+        pick = 0 if len(pool) == 1 else int(np.random.default_rng([s, 2]).integers(len(pool)))
+        tasks.append(EpisodeTask(dict(env_kwargs), chaser, pool[pick], s, options, symmetry_weight))
+    return tasks
+
+
+def evaluate(
+    env_kwargs: dict[str, Any],
+    chaser: Any,
+    escapee: Any | Sequence[Any] = None,
+    episodes: int = 10,
+    seed: int = 0,
+    executor: Any = None,
+    options: dict[str, Any] | None = None,
+    symmetry_weight: float = 0.0,
+) -> Evaluation:
+    """Run ``episodes`` episodes and aggregate them (see :func:`chase_escape.metrics.summarize`).
+
+    Args:
+        env_kwargs: keywords of :class:`chase_escape.ChaseEscapeEnv` (e.g. ``{"chaser": "unicycle",
+            "scenario": "learned"}``).
+        chaser: the chaser policy (an ``MLPPolicy``, ``"mlp:<path>"``, a callable, ``"pursuit"``...).
+        escapee: one escapee (name, ``"mlp:<path>"``, policy object) or a list to draw from.
+        executor: an executor from :mod:`chase_escape.executors`; serial if omitted.
+    """
+    tasks = evaluation_tasks(env_kwargs, chaser, escapee, episodes, seed, options, symmetry_weight)
+    results = (executor or SerialExecutor()).map(tasks)
+    return Evaluation(results, summarize(results))

@@ -1,0 +1,235 @@
+"""Where episodes run: in this process, in a local process pool (the default), or on Ray.
+
+Every executor maps a list of :class:`EpisodeTask` to a list of :class:`~chase_escape.rollout.Episode`
+in the same order. A task holds everything its episode depends on (env keywords, both policies, the
+seed), and a reset env replays bit-identically whatever it ran before, so the same tasks give the
+same episodes on every executor and worker count. Each worker keeps its envs (one PyBullet
+client each) across tasks.
+
+- ``SerialExecutor()``: in this process.
+- ``ProcessExecutor(workers=2)``: a ``concurrent.futures`` pool of spawned processes. A worker
+  that dies (even by SIGKILL) breaks the pool; the pool is rebuilt and the unfinished tasks are
+  re-run, up to ``max_restarts`` times.
+- ``RayExecutor(address=None, workers=2, temp_dir=...)``: ``address="auto"`` joins a running
+  cluster; otherwise a local Ray is started on demand with token auth disabled and its temp dir
+  inside ``temp_dir`` (linked from there to a short path when ``temp_dir`` is too long for Ray's
+  sockets) (extra ``ray``). Ray re-runs the tasks of a dead worker itself.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from collections import OrderedDict
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from .rollout import Episode, rollout
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One episode to run: ``rollout(env(**env_kwargs), chaser, escapee, seed, options, ...)``."""
+
+    env_kwargs: dict[str, Any]
+    chaser: Any
+    escapee: Any
+    seed: int
+    options: dict[str, Any] | None = None
+    symmetry_weight: float = 0.0
+    record: bool = False
+    tag: Any = field(default=None, compare=False)
+
+
+_ENV_CACHE: OrderedDict[str, Any] = OrderedDict()
+_ENV_CACHE_SIZE = 4
+
+
+def _cached_env(env_kwargs: dict[str, Any]):
+    from .env import ChaseEscapeEnv
+
+    key = repr(sorted(env_kwargs.items()))
+    env = _ENV_CACHE.get(key)
+    if env is None:
+        env = ChaseEscapeEnv(**env_kwargs)
+        _ENV_CACHE[key] = env
+        if len(_ENV_CACHE) > _ENV_CACHE_SIZE:
+            _ENV_CACHE.popitem(last=False)[1].close()
+    else:
+        _ENV_CACHE.move_to_end(key)
+    return env
+
+
+def run_task(task: EpisodeTask) -> Episode:
+    """Run one task on this process's cached env."""
+    env = _cached_env(task.env_kwargs)
+    return rollout(env, task.chaser, task.escapee, task.seed, task.options, task.symmetry_weight, task.record)
+
+
+def run_tasks(tasks: list[EpisodeTask]) -> list[Episode]:
+    return [run_task(t) for t in tasks]
+
+
+class Executor(Protocol):
+    workers: int
+
+    def map(self, tasks: list[EpisodeTask]) -> list[Episode]: ...
+
+    def close(self) -> None: ...
+
+
+class SerialExecutor:
+    workers = 1
+
+    def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
+        return run_tasks(list(tasks))
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class ProcessExecutor(SerialExecutor):
+    """A local pool of ``workers`` processes (spawned: no PyBullet or torch state is forked)."""
+
+    def __init__(self, workers: int = 2, max_restarts: int = 3, chunks_per_worker: int = 4) -> None:
+        self.workers, self.max_restarts, self.chunks_per_worker = (
+            int(workers),
+            max_restarts,
+            chunks_per_worker,
+        )
+        self.restarts = 0
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _ensure_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            import multiprocessing as mp
+
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"))
+        return self._pool
+
+    def worker_pids(self) -> list[int]:
+        """PIDs of the live worker processes (for monitoring, and for the fault-tolerance test)."""
+        pool = self._pool
+        return [] if pool is None else list(getattr(pool, "_processes", {}) or {})
+
+    def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
+        tasks = list(tasks)
+        size = max(1, -(-len(tasks) // (self.workers * self.chunks_per_worker)))
+        chunks = {i: tasks[i : i + size] for i in range(0, len(tasks), size)}
+        results: dict[int, list[Episode]] = {}
+        while chunks:
+            pool = self._ensure_pool()
+            futures = {i: pool.submit(run_tasks, chunk) for i, chunk in chunks.items()}
+            broken = False
+            for i, fut in futures.items():
+                try:
+                    results[i] = fut.result()
+                    del chunks[i]
+                except BrokenProcessPool:
+                    broken = True
+            if broken:
+                self._restart()
+        return [ep for i in sorted(results) for ep in results[i]]
+
+    def _restart(self) -> None:
+        self.restarts += 1
+        if self.restarts > self.max_restarts:
+            raise RuntimeError(f"ProcessExecutor: workers died {self.restarts} times; giving up")
+        warnings.warn(
+            "ProcessExecutor: a worker died; restarting the pool and re-running its tasks", stacklevel=3
+        )
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class RayExecutor(SerialExecutor):
+    """Ray tasks, one chunk of episodes each; a worker's envs persist across its tasks."""
+
+    def __init__(
+        self,
+        address: str | None = None,
+        workers: int = 2,
+        temp_dir: str | Path | None = None,
+        max_retries: int = 3,
+    ) -> None:
+        try:
+            import ray
+        except ImportError as exc:
+            raise ImportError("RayExecutor needs Ray: pip install 'chase_escape[ray]'") from exc
+        self.workers = int(workers)
+        self._ray = ray
+        self._started = False
+        if not ray.is_initialized():
+            if address is not None:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+                root = _ray_temp_dir(temp_dir)
+                ray.init(
+                    num_cpus=self.workers,
+                    include_dashboard=False,
+                    log_to_driver=False,
+                    _temp_dir=str(root.resolve()),
+                    runtime_env={"env_vars": {"RAY_AUTH_MODE": "disabled"}},
+                )
+            self._started = True
+        self._remote = ray.remote(max_retries=max_retries, num_cpus=1)(run_tasks)
+
+    def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
+        tasks = list(tasks)
+        size = max(1, -(-len(tasks) // (self.workers * 4)))
+        refs = [self._remote.remote(tasks[i : i + size]) for i in range(0, len(tasks), size)]
+        return [ep for chunk in self._ray.get(refs) for ep in chunk]
+
+    def close(self) -> None:
+        if self._started and self._ray.is_initialized():
+            self._ray.shutdown()
+        self._started = False
+
+
+# Ray puts AF_UNIX sockets ~60 characters below its temp dir, and such paths may not exceed 107 bytes.
+_RAY_MAX_TEMP_DIR = 45
+
+
+def _ray_temp_dir(temp_dir: str | Path | None) -> Path:
+    """Ray's temp dir: ``temp_dir`` itself, or, when its path is too long for Ray's sockets, a short
+    folder under the system temp dir that ``temp_dir/ray_tmp`` links to."""
+    if temp_dir is None:
+        return Path(tempfile.mkdtemp(prefix="ce-ray-"))
+    root = Path(temp_dir).resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    if len(str(root)) <= _RAY_MAX_TEMP_DIR:
+        return root
+    short = Path(tempfile.mkdtemp(prefix="ce-ray-"))
+    link = root / "ray_tmp"
+    if link.is_symlink() or link.exists():
+        link.unlink()
+    link.symlink_to(short, target_is_directory=True)
+    return short
+
+
+def make_executor(kind: str = "pool", workers: int = 2, **kwargs: Any) -> SerialExecutor:
+    """``"serial"``, ``"pool"`` (default) or ``"ray"``."""
+    if kind == "serial":
+        return SerialExecutor()
+    if kind == "pool":
+        return ProcessExecutor(workers=workers, **kwargs)
+    if kind == "ray":
+        return RayExecutor(workers=workers, **kwargs)
+    raise ValueError(f"executor: expected 'serial', 'pool' or 'ray', got {kind!r}")

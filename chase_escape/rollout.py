@@ -1,0 +1,212 @@
+"""The one rollout loop every algorithm and evaluation in this package uses.
+
+``play`` is a generator of per-step :class:`Transition` s (what off-policy learners store);
+``rollout`` runs one whole episode and returns an :class:`Episode` with per-agent returns and the
+Table II metrics. The symmetry term of Eq. 1 is applied here, where the chaser policy is known:
+``r_chaser -= w3 ||q(pi(s)) - q(Psi_a(pi(Psi_s(s))))||``, with ``q(.)`` the commanded joint angles
+(the same space as the pose term), querying the chaser policy twice per step.
+
+Policies (``chaser=`` / ``escapee=``): an ``MLPPolicy``; a callable ``obs -> action`` in the env's
+``[-1, 1]`` box; for the chaser the names ``"stand"``, ``"pursuit"`` or ``"mlp:<path>"``; for the
+escapee anything :func:`chase_escape.make_escapee` takes (a registered name, ``"mlp:<path>"``, an
+object with ``reset(rng)`` and ``act(obs, info) -> (v, omega)``), or ``None`` for ``static``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from . import scripted
+from .env import CHASER, ESCAPEE, ChaseEscapeEnv
+from .escapees import make_escapee
+from .policies import MLPPolicy
+
+
+class Transition(NamedTuple):
+    """One env step as seen by a learner; ``state`` / ``next_state`` only with ``with_state=True``."""
+
+    obs: dict[str, np.ndarray]
+    actions: dict[str, np.ndarray]
+    rewards: dict[str, float]
+    next_obs: dict[str, np.ndarray]
+    terminations: dict[str, bool]
+    truncations: dict[str, bool]
+    infos: dict[str, dict[str, Any]]
+    state: np.ndarray | None = None
+    next_state: np.ndarray | None = None
+
+
+@dataclass
+class Episode:
+    """One episode; ``outcome`` is ``"catch"`` (caught before any fall), ``"fall"`` or ``"escape"``."""
+
+    seed: int | None
+    returns: dict[str, float]
+    length: int
+    catches: int
+    first_catch_step: int | None
+    fall_step: int | None
+    escaped: bool
+    end_reason: str
+    symmetry_penalty: float
+    mean_distance: float
+    mean_speed: float
+    mean_heading_error: float
+    escapee: str = ""
+    trajectory: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    @property
+    def outcome(self) -> str:
+        if self.first_catch_step is not None and (
+            self.fall_step is None or self.first_catch_step <= self.fall_step
+        ):
+            return "catch"
+        return "fall" if self.fall_step is not None else "escape"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d.pop("trajectory")
+        d["outcome"] = self.outcome
+        return d
+
+
+class _ChaserActor:
+    def __init__(self, spec: Any) -> None:
+        if isinstance(spec, str) and spec.startswith("mlp:"):
+            spec = MLPPolicy.load(spec[4:], role="chaser")
+        if spec == "stand":
+            spec = scripted.stand_action
+        elif spec == "pursuit":
+            spec = scripted.pursuit_action
+        if not callable(spec):
+            raise TypeError(
+                "chaser policy: expected an MLPPolicy, a callable, 'stand', 'pursuit' or 'mlp:<path>', "
+                f"got {spec!r}"
+            )
+        self.policy: Callable[[np.ndarray], np.ndarray] = spec
+        self.name = repr(spec)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.asarray(self.policy(obs), dtype=np.float64)
+
+
+class EscapeeActor:
+    """Adapts an escapee policy's twist ``(v, omega)`` to the env's normalised action."""
+
+    def __init__(self, spec: Any, env: ChaseEscapeEnv) -> None:
+        self.name = getattr(spec, "name", None) or (spec if isinstance(spec, str) else type(spec).__name__)
+        self.policy = make_escapee("static" if spec is None else spec)
+        limits = env.escapee.config
+        self.scale = np.array([1.0 / limits.max_speed, 1.0 / limits.max_turn_rate])
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.policy.reset(rng)
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        v, omega = self.policy.act(obs, info)
+        return np.array((v, omega), dtype=np.float64) * self.scale
+
+
+def escapee_rng(seed: int | None) -> np.random.Generator:
+    """The escapee policy's generator for an episode, derived from (not equal to) the env seed."""
+    return np.random.default_rng(None if seed is None else [int(seed), 1])
+
+
+def play(
+    env: ChaseEscapeEnv,
+    chaser: Any,
+    escapee: Any = None,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    symmetry_weight: float = 0.0,
+    with_state: bool = False,
+) -> Iterator[Transition]:
+    """Yield the transitions of one episode; the chaser's reward includes the symmetry term."""
+    actor = chaser if isinstance(chaser, _ChaserActor) else _ChaserActor(chaser)
+    e_actor = escapee if isinstance(escapee, EscapeeActor) else EscapeeActor(escapee, env)
+    obs, infos = env.reset(seed=seed, options=options)
+    e_actor.reset(escapee_rng(seed))
+    state = env.state() if with_state else None
+    while env.agents:
+        a_chaser = actor.act(obs[CHASER])
+        actions = {CHASER: a_chaser, ESCAPEE: e_actor.act(obs[ESCAPEE], infos[ESCAPEE])}
+        sym = symmetry_penalty(env, actor.policy, obs[CHASER], a_chaser) if symmetry_weight else 0.0
+        next_obs, rewards, terms, truncs, infos = env.step(actions)
+        if symmetry_weight:
+            rewards[CHASER] -= symmetry_weight * sym
+            infos[CHASER]["reward_symmetry"] = -symmetry_weight * sym
+        next_state = env.state() if with_state else None
+        yield Transition(obs, actions, rewards, next_obs, terms, truncs, infos, state, next_state)
+        obs, state = next_obs, next_state
+
+
+def symmetry_penalty(env: ChaseEscapeEnv, policy: Callable, obs: np.ndarray, action: np.ndarray) -> float:
+    """``||q(a) - q(Psi_a(pi(Psi_s(s))))||`` (Eq. 1's last term, before its weight w3)."""
+    mirrored = env.mirror_action(np.asarray(policy(env.mirror_observation(obs)), dtype=np.float64))
+    clipped = np.minimum(np.maximum(action, -1.0), 1.0)
+    robot = env.chaser
+    d = robot.desired_angles(clipped) - robot.desired_angles(np.minimum(np.maximum(mirrored, -1.0), 1.0))
+    return math.sqrt(d @ d)
+
+
+def rollout(
+    env: ChaseEscapeEnv,
+    chaser: Any,
+    escapee: Any = None,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    symmetry_weight: float = 0.0,
+    record: bool = False,
+    on_step: Callable[[Transition], Any] | None = None,
+) -> Episode:
+    """Run one episode and summarise it; ``on_step`` sees every transition, ``record`` keeps poses."""
+    returns = {CHASER: 0.0, ESCAPEE: 0.0}
+    n = catches = 0
+    first_catch = fall = None
+    sums = [0.0, 0.0, 0.0, 0.0]  # distance, speed, |heading error|, symmetry
+    traj: dict[str, list] = {"chaser_pose": [], "escapee_pose": [], "distance": []}
+    escaped = False
+    e_actor = EscapeeActor(escapee, env)
+    for tr in play(env, chaser, e_actor, seed, options, symmetry_weight):
+        n += 1
+        info = tr.infos[CHASER]
+        returns[CHASER] += tr.rewards[CHASER]
+        returns[ESCAPEE] += tr.rewards[ESCAPEE]
+        sums[0] += info["distance"]
+        sums[1] += info["chaser_speed"]
+        sums[2] += abs(info["heading_error"])
+        sums[3] += -info.get("reward_symmetry", 0.0)
+        if info["caught"]:
+            catches += 1
+            first_catch = n if first_catch is None else first_catch
+        if info["fell"] and fall is None:
+            fall = n
+        escaped = info["escaped"]
+        if record:
+            traj["chaser_pose"].append(info["chaser_pose"])
+            traj["escapee_pose"].append(info["escapee_pose"])
+            traj["distance"].append(info["distance"])
+        if on_step is not None:
+            on_step(tr)
+    m = max(n, 1)
+    return Episode(
+        seed=seed,
+        returns=returns,
+        length=n,
+        catches=catches,
+        first_catch_step=first_catch,
+        fall_step=fall,
+        escaped=escaped,
+        end_reason=env._ended or "",
+        symmetry_penalty=sums[3],
+        mean_distance=sums[0] / m,
+        mean_speed=sums[1] / m,
+        mean_heading_error=sums[2] / m,
+        escapee=e_actor.name,
+        trajectory={k: np.asarray(v) for k, v in traj.items()} if record else None,
+    )

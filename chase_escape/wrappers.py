@@ -1,0 +1,120 @@
+"""Single-agent Gymnasium views of the game, for single-agent learners such as SB3.
+
+``ChaserEnv(escapee=...)``: the chaser alone, the escapee played by a policy; with a list of
+escapees one is drawn per episode (an ensemble, as in Algorithm 1's LearnToChase).
+``EscapeeEnv(chaser=...)``: the escapee alone against a fixed chaser policy, in ``escape`` mode,
+optionally with ``d_min`` drawn per episode (as in LearnToEscape: ``(0.5, 1.0]``).
+The reward is the agent's env reward (for the chaser: Eq. 1 without the symmetry term, which needs
+the learner's own policy; see :mod:`chase_escape.rollout`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+
+from .env import CHASER, ESCAPEE, ChaseEscapeEnv
+from .evaluation import resolve_escapee
+from .rollout import EscapeeActor, _ChaserActor, escapee_rng
+
+
+class ChaserEnv(gym.Env):
+    """The chaser's view. Keywords other than ``escapee`` go to :class:`ChaseEscapeEnv`.
+
+    Args:
+        escapee: a name, ``"mlp:<path>"``, a policy object, or a list of them (one per episode).
+        scenario: defaults to ``"learned"``, where the escapee policy moves the dot-bot.
+    """
+
+    metadata = ChaseEscapeEnv.metadata
+
+    def __init__(self, escapee: Any | Sequence[Any] = "static", scenario: Any = "learned", **env_kwargs: Any):
+        self.game = ChaseEscapeEnv(scenario=scenario, **env_kwargs)
+        specs = list(escapee) if isinstance(escapee, (list, tuple)) else [escapee]
+        if not specs:
+            raise ValueError("ChaserEnv: expected at least one escapee, got an empty list")
+        self.escapees = [EscapeeActor(resolve_escapee(s), self.game) for s in specs]
+        if not self.game.scenario.escapee_acts and any(a.name != "static" for a in self.escapees):
+            raise ValueError(
+                f"ChaserEnv: scenario {self.game.scenario.name!r} keeps the escapee still, so escapee "
+                f"{[a.name for a in self.escapees]} would be ignored; use scenario='learned'"
+            )
+        self.observation_space = self.game.observation_space(CHASER)
+        self.action_space = self.game.action_space(CHASER)
+        self.render_mode = self.game.render_mode
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(2**31))
+        self.escapee = self.escapees[int(self.np_random.integers(len(self.escapees)))]
+        obs, infos = self.game.reset(seed=episode_seed, options=options)
+        self.escapee.reset(escapee_rng(episode_seed))
+        self._obs, self._info = obs, infos
+        return obs[CHASER], {**infos[CHASER], "escapee": self.escapee.name}
+
+    def step(self, action: Any):
+        actions = {CHASER: action, ESCAPEE: self.escapee.act(self._obs[ESCAPEE], self._info[ESCAPEE])}
+        obs, rewards, terms, truncs, infos = self.game.step(actions)
+        self._obs, self._info = obs, infos
+        info = {**infos[CHASER], "escapee": self.escapee.name}
+        return obs[CHASER], rewards[CHASER], terms[CHASER], truncs[CHASER], info
+
+    def render(self):
+        return self.game.render()
+
+    def close(self) -> None:
+        self.game.close()
+
+
+class EscapeeEnv(gym.Env):
+    """The escapee's view against a fixed chaser policy (``MLPPolicy``, ``"mlp:<path>"``, callable).
+
+    Args:
+        chaser_policy: the chaser's policy.
+        d_min_range: ``(low, high)``: draw ``d_min`` uniformly per episode (paper: (0.5, 1.0]);
+            ``None`` keeps the env's ``d_min``.
+    """
+
+    metadata = ChaseEscapeEnv.metadata
+
+    def __init__(
+        self,
+        chaser_policy: Any,
+        d_min_range: tuple[float, float] | None = (0.5, 1.0),
+        scenario: Any = "learned",
+        mode: str = "escape",
+        **env_kwargs: Any,
+    ):
+        self.game = ChaseEscapeEnv(scenario=scenario, mode=mode, **env_kwargs)
+        self.chaser = _ChaserActor(chaser_policy)
+        self.d_min_range = d_min_range
+        self.observation_space = self.game.observation_space(ESCAPEE)
+        self.action_space = self.game.action_space(ESCAPEE)
+        self.render_mode = self.game.render_mode
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        if self.d_min_range is not None and "d_min" not in options:
+            low, high = self.d_min_range
+            options["d_min"] = high - (high - low) * float(self.np_random.random())  # in (low, high]
+        obs, infos = self.game.reset(seed=int(self.np_random.integers(2**31)), options=options)
+        self._obs = obs
+        return obs[ESCAPEE], infos[ESCAPEE]
+
+    def step(self, action: Any):
+        actions = {CHASER: self.chaser.act(self._obs[CHASER]), ESCAPEE: action}
+        obs, rewards, terms, truncs, infos = self.game.step(actions)
+        self._obs = obs
+        return obs[ESCAPEE], rewards[ESCAPEE], terms[ESCAPEE], truncs[ESCAPEE], infos[ESCAPEE]
+
+    def render(self):
+        return self.game.render()
+
+    def close(self) -> None:
+        self.game.close()
+
+
+__all__ = ["ChaserEnv", "EscapeeEnv"]
