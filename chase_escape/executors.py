@@ -158,8 +158,18 @@ class ProcessExecutor(SerialExecutor):
             self._pool = None
 
 
+class _RayWorker:
+    """A persistent Ray actor: its envs live as long as it does, like a pool worker's."""
+
+    def run(self, tasks: list[EpisodeTask]) -> list[Episode]:
+        return run_tasks(tasks)
+
+
 class RayExecutor(SerialExecutor):
-    """Ray tasks, one chunk of episodes each; a worker's envs persist across its tasks."""
+    """``workers`` Ray actors fed chunks of episodes as they free up (``ray.util.ActorPool``).
+
+    An actor that dies is restarted by Ray and its chunk re-run (``max_task_retries``).
+    """
 
     def __init__(
         self,
@@ -170,6 +180,7 @@ class RayExecutor(SerialExecutor):
     ) -> None:
         try:
             import ray
+            from ray.util import ActorPool
         except ImportError as exc:
             raise ImportError("RayExecutor needs Ray: pip install 'chase_escape[ray]'") from exc
         self.workers = int(workers)
@@ -187,17 +198,25 @@ class RayExecutor(SerialExecutor):
                     log_to_driver=False,
                     _temp_dir=str(root.resolve()),
                     runtime_env={"env_vars": {"RAY_AUTH_MODE": "disabled"}},
+                    # Ray nices its workers to 15 by default; on a small machine they then lose the
+                    # CPU to everything else (measured: ~10 % slower episodes).
+                    _system_config={"worker_niceness": 0},
                 )
             self._started = True
-        self._remote = ray.remote(max_retries=max_retries, num_cpus=1)(run_tasks)
+        actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=max_retries)(_RayWorker)
+        self._actors = [actor.remote() for _ in range(self.workers)]
+        self._pool = ActorPool(self._actors)
 
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
         tasks = list(tasks)
         size = max(1, -(-len(tasks) // (self.workers * 4)))
-        refs = [self._remote.remote(tasks[i : i + size]) for i in range(0, len(tasks), size)]
-        return [ep for chunk in self._ray.get(refs) for ep in chunk]
+        chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
+        return [ep for chunk in self._pool.map(lambda a, c: a.run.remote(c), chunks) for ep in chunk]
 
     def close(self) -> None:
+        for a in getattr(self, "_actors", []):
+            self._ray.kill(a)
+        self._actors = []
         if self._started and self._ray.is_initialized():
             self._ray.shutdown()
         self._started = False
