@@ -13,7 +13,7 @@ from typing import Any
 
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from . import scripted
+from . import geometry, scripted
 from .env import CHASER, ESCAPEE, ChaseEscapeEnv
 from .escapees import EscapeePolicy, list_escapees, make_escapee, register_escapee, unregister_escapee
 from .evaluation import Evaluation, evaluate
@@ -60,6 +60,7 @@ __all__ = [
     "Zigzag",
     "env",
     "evaluate",
+    "geometry",
     "list_escapees",
     "make_escapee",
     "parallel_env",

@@ -1,0 +1,27 @@
+"""The documentation's runnable example runs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_custom_escapee_example_runs():
+    out = subprocess.run([sys.executable, str(ROOT / "docs/examples/custom_escapee.py")],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "ChaserEnv drew:" in out.stdout and "episodes 8:" in out.stdout
+
+
+def test_readme_python_blocks_run(tmp_path):
+    text = (ROOT / "README.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
+    assert len(blocks) >= 2
+    script = tmp_path / "readme.py"
+    script.write_text("\n".join(blocks))
+    cmd = [sys.executable, str(script)]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
