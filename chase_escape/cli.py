@@ -5,6 +5,11 @@
 - ``chase-escape eval --chaser unicycle --chaser-policy pursuit --escapee flee --escapee circle``:
   evaluate a chaser policy (``.npz`` path, ``pursuit`` or ``stand``) against escapees by name and
   print the Table II metrics; ``--import MODULE`` first imports a module that registers escapees.
+- ``chase-escape train --algo cmaes-adversarial --preset demo --out runs/demo``: train (extra
+  ``baselines``); ``--resume`` continues a stopped run, ``--set FIELD=VALUE`` overrides the preset;
+  a finished run ends with an evaluation summary, ``learning_curve.png`` and ``chaser.gif``.
+- ``chase-escape eval --run runs/demo``: evaluate a run's chaser against its ensemble and its
+  held-out adversaries.
 - ``chase-escape escapees``: list every escapee name (built-ins, registered, entry points).
 - ``chase-escape spaces``: print each agent's observation and action space.
 """
@@ -17,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import parallel_env, record_episode, scripted
+from . import parallel_env, record_episode
 from .escapees import list_escapees
 from .robots import CHASERS
 from .scenarios import SCENARIOS
@@ -30,19 +35,59 @@ def _env_args(cmd: argparse.ArgumentParser, scenario: str) -> None:
 
 def _demo(args: argparse.Namespace) -> int:
     env = parallel_env(chaser=args.chaser, scenario=args.scenario, render_mode="rgb_array")
-    act = scripted.pursuit if args.chaser == "unicycle" else scripted.stand
-    path = record_episode(env, act, args.out, seed=args.seed, frame_every=args.frame_every)
+    chaser = "pursuit" if args.chaser == "unicycle" else "stand"
+    path = record_episode(env, chaser, args.out, seed=args.seed, frame_every=args.frame_every)
     print(f"{env._ended}; catches: {env.catches}; video: {path}")
     env.close()
+    return 0
+
+
+def _baselines():
+    try:
+        import baselines.base
+        import baselines.presets
+        import baselines.report
+    except ImportError as exc:
+        raise SystemExit(f"chase-escape: training needs: pip install 'chase_escape[baselines]' ({exc})") from exc
+    return baselines
+
+
+def _train(args: argparse.Namespace) -> int:
+    bl = _baselines()
+    if args.list_fields:
+        print(bl.config.help_text())
+        return 0
+    overrides = {"chaser": args.chaser} if args.chaser else {}
+    if args.executor:
+        overrides["executor"] = args.executor
+    if args.workers:
+        overrides["workers"] = args.workers
+    cfg = bl.presets.preset(args.preset, **overrides).override(args.set)
+    trainer = bl.base.make_algorithm(args.algo, cfg, args.out, resume=args.resume)
+    try:
+        finished = trainer.train(max_iterations=args.max_iterations)
+        if not finished:
+            print(f"stopped after {trainer.state.steps:,} env steps; continue with --resume")
+            return 0
+        if not args.no_report:
+            print(bl.report.final_report(trainer, episodes=args.eval_episodes))
+    finally:
+        trainer.close()
     return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
     from .evaluation import evaluate
     from .executors import make_executor
+    from .metrics import format_summary
 
     for module in args.imports:
         importlib.import_module(module)
+    if args.run:
+        results = _baselines().report.evaluate_run(args.run, args.episodes, seed=args.seed)
+        for name, summary in results.items():
+            print(f"-- {name}\n{format_summary(summary)}")
+        return 0
     policy = args.chaser_policy
     if policy not in ("pursuit", "stand"):
         policy = f"mlp:{policy}"
@@ -89,16 +134,34 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="evaluate a chaser policy against escapees")
     _env_args(ev, "learned")
     ev.add_argument("--chaser-policy", default="pursuit", help="a saved .npz policy, 'pursuit' or 'stand'")
-    ev.add_argument(
-        "--escapee", action="append", help="escapee name (repeat for an ensemble); default static"
-    )
+    ev.add_argument("--escapee", action="append", help="escapee name (repeat for an ensemble); default static")
     ev.add_argument("--mode", choices=("chase", "escape"), default="chase")
     ev.add_argument("--episodes", type=int, default=20)
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
     ev.add_argument("--workers", type=int, default=2)
     ev.add_argument("--json", help="write the summary and per-episode results here")
+    ev.add_argument("--run", help="evaluate this training run's chaser against its ensemble and held-out set")
     ev.set_defaults(func=_eval)
+
+    tr = sub.add_parser("train", help="train a chaser (and escapees): extra 'baselines'")
+    tr.add_argument(
+        "--algo",
+        default="cmaes-adversarial",
+        choices=("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag"),
+    )
+    tr.add_argument("--preset", default="demo", choices=("paper", "small", "demo", "smoke"))
+    tr.add_argument("--out", default="runs/demo", help="run folder")
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out")
+    tr.add_argument("--chaser", choices=sorted(CHASERS), help="override the preset's chaser")
+    tr.add_argument("--executor", choices=("serial", "pool", "ray"), help="override the preset's executor")
+    tr.add_argument("--workers", type=int, help="override the preset's worker count")
+    tr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a config field")
+    tr.add_argument("--list-fields", action="store_true", help="print the config fields and exit")
+    tr.add_argument("--max-iterations", type=int, help="stop after this many iterations (resume later)")
+    tr.add_argument("--eval-episodes", type=int, default=20, help="episodes per final evaluation")
+    tr.add_argument("--no-report", action="store_true", help="skip the final evaluation, plot and video")
+    tr.set_defaults(func=_train)
 
     esc = sub.add_parser("escapees", help="list the escapee names")
     esc.set_defaults(func=_escapees)

@@ -146,9 +146,7 @@ class ChaseEscapeEnv(ParallelEnv):
             if key == "d_min":
                 self.d_min = _check_d_min(value)
             else:
-                warnings.warn(
-                    f"reset(options=...): unknown key {key!r} ignored; known: {RESET_OPTIONS}", stacklevel=2
-                )
+                warnings.warn(f"reset(options=...): unknown key {key!r} ignored; known: {RESET_OPTIONS}", stacklevel=2)
         self.world.restore(park_body=self.chaser.park())
         self.chaser.reset()
         start = self.chaser.pose2d()
@@ -311,8 +309,7 @@ class ChaseEscapeEnv(ParallelEnv):
             unknown = [a for a in actions if a not in self.agents]
             if missing or unknown:
                 raise KeyError(
-                    f"step(): expected actions for exactly {self.agents}; "
-                    f"missing {missing}, unknown {unknown}"
+                    f"step(): expected actions for exactly {self.agents}; missing {missing}, unknown {unknown}"
                 )
         return (
             _check_action(CHASER, actions[CHASER], self._act_spaces[CHASER].shape),
@@ -326,9 +323,7 @@ class ChaseEscapeEnv(ParallelEnv):
 
     def _show_markers(self) -> None:
         self.chaser.show()
-        _render.place_marker(
-            self.world.client, self._escapee_marker, self.escapee.pose, self.escapee.config.height
-        )
+        _render.place_marker(self.world.client, self._escapee_marker, self.escapee.pose, self.escapee.config.height)
 
 
 def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -339,9 +334,7 @@ def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray
     """
     arr = action if type(action) is np.ndarray else np.asarray(action)
     if arr.dtype.kind not in "fiu":
-        raise TypeError(
-            f"{agent}: expected a real-valued action array of shape {shape}, got dtype {arr.dtype}"
-        )
+        raise TypeError(f"{agent}: expected a real-valued action array of shape {shape}, got dtype {arr.dtype}")
     if arr.shape != shape:
         raise ValueError(f"{agent}: expected an action of shape {shape}, got shape {arr.shape}")
     if (np.abs(arr) <= 1.0).all():  # also False for NaN and inf

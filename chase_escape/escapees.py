@@ -90,9 +90,7 @@ def make_escapee(spec: Any, **kwargs: Any) -> EscapeePolicy:
         factory = _load_attr(factory)
     policy = factory(**kwargs)
     if not isinstance(policy, EscapeePolicy):
-        raise TypeError(
-            f"escapee {spec!r}: its factory returned {policy!r}, which lacks reset(rng) / act(obs, info)"
-        )
+        raise TypeError(f"escapee {spec!r}: its factory returned {policy!r}, which lacks reset(rng) / act(obs, info)")
     return policy
 
 
@@ -181,9 +179,7 @@ class MLPEscapee:
 
     def __init__(self, policy: MLPPolicy, limits: DotBotConfig = DotBotConfig()) -> None:
         if (policy.obs_dim, policy.act_dim) != (3, 2):
-            raise ValueError(
-                f"escapee MLP: expected obs_dim 3 and act_dim 2, got {policy.obs_dim}, {policy.act_dim}"
-            )
+            raise ValueError(f"escapee MLP: expected obs_dim 3 and act_dim 2, got {policy.obs_dim}, {policy.act_dim}")
         self.policy, self.limits = policy, limits
 
     def reset(self, rng: np.random.Generator) -> None:

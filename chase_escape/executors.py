@@ -145,9 +145,7 @@ class ProcessExecutor(SerialExecutor):
         self.restarts += 1
         if self.restarts > self.max_restarts:
             raise RuntimeError(f"ProcessExecutor: workers died {self.restarts} times; giving up")
-        warnings.warn(
-            "ProcessExecutor: a worker died; restarting the pool and re-running its tasks", stacklevel=3
-        )
+        warnings.warn("ProcessExecutor: a worker died; restarting the pool and re-running its tasks", stacklevel=3)
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = None

@@ -35,9 +35,7 @@ def up_z_from_quaternion(q: tuple[float, float, float, float]) -> float:
     return 1.0 - 2.0 * (x * x + y * y)
 
 
-def world_to_body(
-    q: tuple[float, float, float, float], d: tuple[float, float, float]
-) -> tuple[float, float, float]:
+def world_to_body(q: tuple[float, float, float, float], d: tuple[float, float, float]) -> tuple[float, float, float]:
     """Express a world-frame vector ``d`` in the frame of a body with orientation ``q`` (R^T d)."""
     x, y, z, w = q
     # Rows of R^T are the columns of the rotation matrix R(q).

@@ -81,6 +81,14 @@ class MLPPolicy:
 
     __call__ = act
 
+    def __getstate__(self) -> dict[str, Any]:
+        # Only the flat vector travels (the layer views would pickle as copies, doubling the size).
+        return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": self.hidden,
+                "params": self._flat, "metadata": self.metadata}  # fmt: skip
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["obs_dim"], state["act_dim"], state["hidden"], state["params"], state["metadata"])
+
     def save(self, path: str | Path, **metadata: Any) -> Path:
         """Write ``path`` (``.npz``) atomically, with ``metadata`` merged into the policy's own."""
         meta = {**self.metadata, **metadata}

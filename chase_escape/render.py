@@ -7,7 +7,7 @@ view and projection matrices and painted into the pixel array.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,9 +42,7 @@ def frame(client: int, trails: tuple[Sequence, Sequence], size: tuple[int, int])
         upAxisIndex=2,
     )
     proj = p.computeProjectionMatrixFOV(fov=60, aspect=width / height, nearVal=0.05, farVal=100)
-    _, _, rgba, _, _ = p.getCameraImage(
-        width, height, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client
-    )
+    _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=client)
     image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
     transform = np.asarray(proj).reshape(4, 4).T @ np.asarray(view).reshape(4, 4).T
     for trail, colour in ((trails[0], CHASER_TRAIL), (trails[1], ESCAPEE_TRAIL)):
@@ -103,24 +101,27 @@ def save_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 25) ->
 
 def record_episode(
     env: Any,
-    act: Callable[[dict[str, np.ndarray]], dict[str, Any]],
+    chaser: Any,
     path: str | Path,
+    escapee: Any = None,
     seed: int | None = None,
     frame_every: int = 10,
     fps: int | None = None,
 ) -> Path:
-    """Play one episode with ``act(observations) -> actions`` and save it as a video.
+    """Play one episode of ``chaser`` against ``escapee`` and save it as a video.
 
-    ``env`` must have ``render_mode="rgb_array"``. One frame is kept every ``frame_every`` steps;
-    the default ``fps`` plays it back in real time.
+    ``chaser`` / ``escapee`` are anything :func:`chase_escape.rollout` takes (an ``MLPPolicy``,
+    ``"mlp:<path>"``, ``"pursuit"``, a registered escapee name...). ``env`` must have
+    ``render_mode="rgb_array"``. One frame is kept every ``frame_every`` steps; the default ``fps``
+    plays it back in real time.
     """
+    from .rollout import play
+
     if getattr(env, "render_mode", None) != "rgb_array":
         raise ValueError("record_episode: the env needs render_mode='rgb_array'")
-    obs, _ = env.reset(seed=seed)
-    frames = [env.render()]
-    while env.agents:
-        obs, *_ = env.step(act(obs))
-        if env.steps % frame_every == 0 or not env.agents:
+    frames = []
+    for _ in play(env, chaser, escapee, seed=seed):
+        if env.steps == 1 or env.steps % frame_every == 0 or not env.agents:
             frames.append(env.render())
     if fps is None:
         fps = max(1, round(1.0 / (env.dt * frame_every)))

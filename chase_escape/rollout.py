@@ -62,9 +62,7 @@ class Episode:
 
     @property
     def outcome(self) -> str:
-        if self.first_catch_step is not None and (
-            self.fall_step is None or self.first_catch_step <= self.fall_step
-        ):
+        if self.first_catch_step is not None and (self.fall_step is None or self.first_catch_step <= self.fall_step):
             return "catch"
         return "fall" if self.fall_step is not None else "escape"
 
@@ -85,8 +83,7 @@ class _ChaserActor:
             spec = scripted.pursuit_action
         if not callable(spec):
             raise TypeError(
-                "chaser policy: expected an MLPPolicy, a callable, 'stand', 'pursuit' or 'mlp:<path>', "
-                f"got {spec!r}"
+                f"chaser policy: expected an MLPPolicy, a callable, 'stand', 'pursuit' or 'mlp:<path>', got {spec!r}"
             )
         self.policy: Callable[[np.ndarray], np.ndarray] = spec
         self.name = repr(spec)

@@ -1,8 +1,9 @@
 """Hand-written controllers used by the demo, the benchmarks and the tests.
 
-They are not learned policies: ``pursuit`` steers a unicycle chaser straight at the escapee and
-``stand`` holds the Laikago in its reference pose. Each maps the env's observation dict to an
-action dict, the shape :func:`chase_escape.record_episode` takes.
+They are not learned policies: ``pursuit_action`` steers a unicycle chaser straight at the
+escapee and ``stand_action`` holds the Laikago in its reference pose (the rollout API's chaser
+policies ``"pursuit"`` and ``"stand"``); ``pursuit`` and ``stand`` map a whole observation dict to
+an action dict, for driving a ``ParallelEnv`` by hand.
 """
 
 from __future__ import annotations

@@ -67,9 +67,7 @@ class World:
         if self._snapshot is None:
             raise RuntimeError("World.restore() called before World.snapshot().")
         if park_body is not None:
-            p.resetBasePositionAndOrientation(
-                park_body, (0, 0, 1000.0), (0, 0, 0, 1), physicsClientId=self.client
-            )
+            p.resetBasePositionAndOrientation(park_body, (0, 0, 1000.0), (0, 0, 0, 1), physicsClientId=self.client)
             p.stepSimulation(physicsClientId=self.client)
         p.restoreState(self._snapshot, physicsClientId=self.client)
 

@@ -73,9 +73,7 @@ def _speed(name):
 def test_function_decorator_and_entry_point_escapees_resolve(plugin_dir):
     import ce_plugin  # noqa: F401  (registers fn_runner and deco_runner)
 
-    assert {"fn_runner", "deco_runner", "ep_runner", "static", "random", "flee", "circle"} <= set(
-        list_escapees()
-    )
+    assert {"fn_runner", "deco_runner", "ep_runner", "static", "random", "flee", "circle"} <= set(list_escapees())
     assert (_speed("fn_runner"), _speed("deco_runner"), _speed("ep_runner")) == (1.0, 1.5, 2.0)
 
 

@@ -38,7 +38,6 @@ def test_pool_matches_serial(policy, serial_result, workers):
 
 
 def test_ray_matches_serial(policy, serial_result, tmp_path):
-    pytest.importorskip("ray")
     ex = RayExecutor(workers=2, temp_dir=tmp_path / "ray")
     try:
         assert _returns(evaluate(ENV, policy, ESCAPEES, episodes=12, executor=ex)) == serial_result

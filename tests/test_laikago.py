@@ -114,9 +114,7 @@ def test_mirrored_joint_angles_mirror_the_feet_in_the_simulator(make_env):
     def toes(angles):
         for k, j in enumerate(MOTOR_JOINTS):
             p.resetJointState(body, j, angles[k], physicsClientId=cid)
-        return np.array(
-            [p.getLinkState(body, t, computeForwardKinematics=1, physicsClientId=cid)[4] for t in TOES]
-        )
+        return np.array([p.getLinkState(body, t, computeForwardKinematics=1, physicsClientId=cid)[4] for t in TOES])
 
     a, b = toes(q), toes(q[MIRROR_PERMUTATION])
     mirrored_a = a[[1, 0, 3, 2]] * np.array([1, -1, 1])

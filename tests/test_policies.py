@@ -27,9 +27,7 @@ def test_forward_is_three_tanh_layers_of_the_flat_vector():
 
 
 def test_save_load_gives_identical_actions(tmp_path):
-    policy = MLPPolicy.random(
-        27, 12, np.random.default_rng(1), metadata={"robot": "laikago", "role": "chaser"}
-    )
+    policy = MLPPolicy.random(27, 12, np.random.default_rng(1), metadata={"robot": "laikago", "role": "chaser"})
     path = policy.save(tmp_path / "chaser.npz", d_min=0.5, scenario="cone")
     loaded = MLPPolicy.load(path, robot="laikago", role="chaser", obs_dim=27)
     obs = np.random.default_rng(2).normal(size=(10, 27))

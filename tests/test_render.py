@@ -7,7 +7,6 @@ import pytest
 
 from chase_escape import record_episode
 from chase_escape.render import CHASER_TRAIL, ESCAPEE_TRAIL
-from chase_escape.scripted import pursuit
 
 
 def _count(frame, colour):
@@ -34,14 +33,12 @@ def test_render_without_mode_warns(make_env):
 def test_record_episode_writes_a_gif(make_env, tmp_path):
     import imageio.v3 as iio
 
-    env = make_env(
-        chaser="unicycle", scenario="cone", max_steps=300, render_mode="rgb_array", render_size=(96, 72)
-    )
-    path = record_episode(env, pursuit, tmp_path / "ep.gif", seed=0, frame_every=30)
+    env = make_env(chaser="unicycle", scenario="cone", max_steps=300, render_mode="rgb_array", render_size=(96, 72))
+    path = record_episode(env, "pursuit", tmp_path / "ep.gif", escapee="static", seed=0, frame_every=30)
     frames = iio.imread(path, index=None)
-    assert frames.shape[0] == 11 and frames.shape[1:3] == (72, 96)
+    assert frames.shape[0] == 11 and frames.shape[1:3] == (72, 96)  # step 1, then every 30 of 300
 
 
 def test_record_episode_needs_rgb_array(make_env, tmp_path):
     with pytest.raises(ValueError, match="rgb_array"):
-        record_episode(make_env(chaser="unicycle"), pursuit, tmp_path / "x.gif")
+        record_episode(make_env(chaser="unicycle"), "pursuit", tmp_path / "x.gif")

@@ -24,9 +24,7 @@ def test_symmetry_term_on_hand_built_unicycle_policies(make_env):
         return np.array([0.2, 0.3 * o[3]])
 
     # pi(s) = (0.2, 0.5); Psi_a(pi(Psi_s(s))) = (0.2, -0.5); commands differ by 1.5 * 1.0 rad/s
-    assert symmetry_penalty(env, asymmetric, obs["chaser_0"], asymmetric(obs["chaser_0"])) == pytest.approx(
-        1.5
-    )
+    assert symmetry_penalty(env, asymmetric, obs["chaser_0"], asymmetric(obs["chaser_0"])) == pytest.approx(1.5)
     assert symmetry_penalty(env, symmetric, obs["chaser_0"], symmetric(obs["chaser_0"])) == pytest.approx(0.0)
 
 

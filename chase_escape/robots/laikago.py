@@ -91,9 +91,7 @@ class Laikago:
             )
             p.resetJointState(self.body, j, self.q_ref[k], physicsClientId=cid)
         # Switch off PyBullet's default velocity motors so that only our PD torques act.
-        p.setJointMotorControlArray(
-            self.body, MOTOR_JOINTS, p.VELOCITY_CONTROL, forces=[0.0] * 12, physicsClientId=cid
-        )
+        p.setJointMotorControlArray(self.body, MOTOR_JOINTS, p.VELOCITY_CONTROL, forces=[0.0] * 12, physicsClientId=cid)
         self.read_state()
         for _ in range(config.settle_steps):
             self.sim_step(self.q_ref, 0.0)
@@ -145,9 +143,7 @@ class Laikago:
 
     def fallen(self) -> bool:
         c = self.config
-        return (
-            up_z_from_quaternion(self.orientation) < c.fall_min_up_z or self.position[2] < c.fall_min_height
-        )
+        return up_z_from_quaternion(self.orientation) < c.fall_min_up_z or self.position[2] < c.fall_min_height
 
     def observation(self, target: tuple[float, float, float]) -> np.ndarray:
         """27-D: joint angles (12), joint velocities x velocity_scale (12), target in the base frame (3)."""

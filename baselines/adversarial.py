@@ -1,0 +1,328 @@
+"""Algorithm 1 (Adversarial Training for Agile Locomotion) and the CMA-ES baselines, resumable.
+
+Stages, each a run of CMA iterations (ask -> evaluate through the executor -> tell):
+
+- ``cmaes-adversarial``: for generation g = 1..N: LearnToChase (generation 1 against the static
+  zigzag escapee pi_a^0; later ones in the ``learned`` scenario against adversaries sampled from
+  the ensemble, the chaser warm-started from the previous mean), then, for g < N, LearnToEscape:
+  K escapees from random weights, each with its own d_min from (0.5, 1.0], in ``escape`` mode (a
+  fall does not end the episode), trained side by side; a random split sends K - H of them to the
+  ensemble and H to the held-out set. The paper's 16 adversaries (8 + 8) are N - 1 = 2 escape
+  stages of K = 8, so no escape stage follows the last chase stage.
+- ``cmaes-single``: the same, but each chase stage plays only the newest trained adversary.
+- ``cmaes-cone`` / ``cmaes-circular`` / ``cmaes-zigzag``: one chase stage of sum(N_p) iterations
+  against a still target in that scenario.
+
+A candidate's fitness is its mean return over ``chase_rollouts`` rollouts; every candidate of an
+iteration meets the same (seed, adversary) pairs (common random numbers), which keeps the ranking
+stable. The whole trainer state (pycma objects with their generators, our generator, the
+ensemble, the logs) is pickled atomically after every iteration, so ``resume=True`` continues a
+killed run exactly: the resumed run's numbers equal an uninterrupted run's.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.escapees import MLPEscapee
+from chase_escape.evaluation import NamedEscapee, evaluation_tasks
+from chase_escape.executors import EpisodeTask, make_executor
+from chase_escape.metrics import summarize
+from chase_escape.policies import MLPPolicy
+from chase_escape.robots import chaser_config
+
+from .cmaes import CMAES
+from .config import CMAESConfig
+from .logs import RunLogger
+
+EVAL_SEED = 1_000_000  # evaluation episodes use seeds of their own, the same at every evaluation
+
+
+@dataclass(frozen=True)
+class Stage:
+    kind: str  # "chase" or "escape"
+    generation: int
+    iterations: int
+    scenario: str
+
+
+def plan_stages(algo: str, cfg: CMAESConfig) -> list[Stage]:
+    n = cfg.generations
+    if algo in ("cmaes-adversarial", "cmaes-single"):
+        stages = []
+        for g in range(1, n + 1):
+            stages.append(Stage("chase", g, cfg.chase_iterations[g - 1], "static_zigzag" if g == 1 else "learned"))
+            if g < n:
+                stages.append(Stage("escape", g, cfg.escape_iterations, "learned"))
+        return stages
+    scenario = algo.removeprefix("cmaes-")
+    return [Stage("chase", 1, sum(cfg.chase_iterations[:n]), scenario)]
+
+
+@dataclass
+class Adversary:
+    name: str
+    params: np.ndarray | None  # None: the static escapee pi_a^0
+    d_min: float
+    generation: int
+
+
+@dataclass
+class TrainState:
+    rng: np.random.Generator
+    chaser_params: np.ndarray
+    stage: int = 0
+    iteration: int = 0
+    chaser_cma: CMAES | None = None
+    escape_cmas: list[CMAES] = field(default_factory=list)
+    escape_d_mins: list[float] = field(default_factory=list)
+    ensemble: list[Adversary] = field(default_factory=list)
+    heldout: list[Adversary] = field(default_factory=list)
+    log: list[dict[str, Any]] = field(default_factory=list)
+    steps: int = 0
+    seconds: float = 0.0
+
+
+class CMAESTrainer:
+    """CMA-ES trainer for one of the ``cmaes-*`` algorithms (see the module docstring)."""
+
+    def __init__(self, algo: str, config: CMAESConfig, run_dir: str | Path, resume: bool = False) -> None:
+        self.algo, self.cfg = algo, config
+        self.run_dir = Path(run_dir)
+        self.stages = plan_stages(algo, config)
+        chaser_config(config.chaser)  # an unknown robot fails here, not in a worker
+        self.obs_dim, self.act_dim = (27, 12) if config.chaser == "laikago" else (5, 2)
+        ckpt = self.run_dir / "checkpoint.pkl"
+        if resume:
+            if not ckpt.exists():
+                raise FileNotFoundError(f"--resume: no checkpoint in {self.run_dir}")
+            saved = json.loads((self.run_dir / "run.json").read_text())
+            if saved["algo"] != algo or CMAESConfig.from_json(json.dumps(saved["config"])) != config:
+                raise ValueError(f"--resume: {self.run_dir} holds a run with another algo or config; "
+                                 "resume it with the same --algo, --preset and --set")  # fmt: skip
+            with open(ckpt, "rb") as f:
+                self.state: TrainState = pickle.load(f)
+        else:
+            if ckpt.exists():
+                raise FileExistsError(f"{self.run_dir} already holds a run; pass --resume or choose another --out")
+            rng = np.random.default_rng(config.seed)
+            dim = MLPPolicy(self.obs_dim, self.act_dim, config.hidden).num_params
+            self.state = TrainState(rng=rng, chaser_params=np.zeros(dim))
+            self.state.ensemble = [Adversary("static", None, config.d_min, 0)]
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            run = {"algo": algo, "config": json.loads(config.to_json())}
+            atomic_write_bytes(self.run_dir / "run.json", json.dumps(run, indent=1).encode())
+        self.logger = RunLogger(self.run_dir)
+        self._executor = None
+
+    # --- policies ------------------------------------------------------------------------------
+    def chaser_policy(self, params: np.ndarray | None = None) -> MLPPolicy:
+        meta = {"robot": self.cfg.chaser, "role": "chaser", "d_min": self.cfg.d_min, "algo": self.algo}
+        return MLPPolicy(self.obs_dim, self.act_dim, self.cfg.hidden,
+                         self.state.chaser_params if params is None else params, meta)  # fmt: skip
+
+    def escapee_policy(self, params: np.ndarray, d_min: float, generation: int) -> MLPPolicy:
+        meta = {"robot": "dotbot", "role": "escapee", "d_min": d_min, "generation": generation}
+        return MLPPolicy(3, 2, self.cfg.hidden, params, meta)
+
+    def _spec(self, adv: Adversary) -> Any:
+        if adv.params is None:
+            return NamedEscapee(adv.name, _static())
+        return NamedEscapee(adv.name, MLPEscapee(self.escapee_policy(adv.params, adv.d_min, adv.generation)))
+
+    def policies(self) -> dict[str, Any]:
+        s = self.state
+        return {
+            "chaser": self.chaser_policy(),
+            "ensemble": [self._spec(a) for a in s.ensemble],
+            "heldout": [self._spec(a) for a in s.heldout],
+        }
+
+    # --- env keywords --------------------------------------------------------------------------
+    def _env_kwargs(self, scenario: str, mode: str) -> dict[str, Any]:
+        c = self.cfg
+        return {"chaser": c.chaser, "scenario": scenario, "mode": mode, "max_steps": c.max_steps,
+                "d_min": c.d_min, "catch_bonus": c.catch_bonus, "pose_weight": c.pose_weight}  # fmt: skip
+
+    def _chase_opponents(self) -> list[Adversary]:
+        s = self.state
+        if self.algo == "cmaes-single" and len(s.ensemble) > 1:
+            return [s.ensemble[-1]]
+        return s.ensemble
+
+    # --- training ------------------------------------------------------------------------------
+    @property
+    def executor(self):
+        if self._executor is None:
+            c = self.cfg
+            extra = {"temp_dir": self.run_dir / "ray"} if c.executor == "ray" else {}
+            self._executor = make_executor(c.executor, workers=c.workers, **extra)
+        return self._executor
+
+    def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:
+        """Run until done, ``max_iterations`` more iterations, or ``callback`` returns False."""
+        done = 0
+        try:
+            while self.state.stage < len(self.stages):
+                stage = self.stages[self.state.stage]
+                bar = self.logger.progress(stage, self.state.iteration)
+                while self.state.iteration < stage.iterations:
+                    if max_iterations is not None and done >= max_iterations:
+                        return False
+                    row = self._iterate(stage)
+                    done += 1
+                    self._checkpoint()
+                    self.logger.iteration(row, bar)
+                    if callback is not None and callback(row) is False:
+                        return False
+                bar.close()
+                self._finish_stage(stage)
+                self._checkpoint()
+            return True
+        finally:
+            self.logger.flush(self.state.log)
+
+    def _iterate(self, stage: Stage) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        row = self._chase_iteration(stage) if stage.kind == "chase" else self._escape_iteration(stage)
+        s = self.state
+        s.iteration += 1
+        dt = time.perf_counter() - t0
+        s.steps += row["steps"]
+        s.seconds += dt
+        row.update(stage=s.stage, kind=stage.kind, generation=stage.generation, iteration=s.iteration,
+                   seconds=dt, sps=row["steps"] / dt, total_steps=s.steps, total_seconds=s.seconds)  # fmt: skip
+        s.log.append(row)
+        return row
+
+    def _chase_iteration(self, stage: Stage) -> dict[str, Any]:
+        s, c = self.state, self.cfg
+        if s.chaser_cma is None:  # warm start from the previous generation's mean
+            s.chaser_cma = CMAES(s.chaser_params, c.sigma0, c.chaser_popsize, int(s.rng.integers(2**31)), c.diagonal)
+        opponents = self._chase_opponents()
+        pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]
+        env_kw = self._env_kwargs(stage.scenario, "chase")
+        t_cma = time.perf_counter()
+        candidates = s.chaser_cma.ask()
+        ask_seconds = time.perf_counter() - t_cma
+        specs = [self._spec(a) for a in opponents]
+        tasks = [EpisodeTask(env_kw, self.chaser_policy(x), specs[a], seed, None, c.symmetry_weight)
+                 for x in candidates for seed, a in pairs]  # fmt: skip
+        t_eval = time.perf_counter()
+        episodes = self.executor.map(tasks)
+        t_eval = time.perf_counter() - t_eval
+        fitness = np.array([e.returns["chaser_0"] for e in episodes]).reshape(len(candidates), -1).mean(axis=1)
+        t_cma = time.perf_counter()
+        s.chaser_cma.tell(fitness)
+        s.chaser_params = s.chaser_cma.mean
+        row = _fitness_row(fitness, episodes)
+        row["cma_seconds"] = time.perf_counter() - t_cma + ask_seconds
+        row["eval_seconds"] = t_eval
+        row["sigma"] = s.chaser_cma.sigma
+        if s.iteration + 1 == stage.iterations or (s.iteration + 1) % c.eval_every == 0:
+            row.update(self._evaluate_mean(stage, opponents))
+        return row
+
+    def _evaluate_mean(self, stage: Stage, opponents: list[Adversary]) -> dict[str, Any]:
+        c = self.cfg
+        tasks = evaluation_tasks(self._env_kwargs(stage.scenario, "chase"), self.chaser_policy(),
+                                 [self._spec(a) for a in opponents], c.eval_episodes, EVAL_SEED,
+                                 symmetry_weight=c.symmetry_weight)  # fmt: skip
+        summary = summarize(self.executor.map(tasks))
+        return {"eval_return_mean": summary["chaser_return_mean"], "eval_return_std": summary["chaser_return_std"],
+                "eval_catch_rate": summary["catch_rate"], "eval_fall_rate": summary["fall_rate"],
+                "eval_catches": summary["mean_catches"]}  # fmt: skip
+
+    def _escape_iteration(self, stage: Stage) -> dict[str, Any]:
+        s, c = self.state, self.cfg
+        dim = MLPPolicy(3, 2, c.hidden).num_params
+        if not s.escape_cmas:  # LearnToEscape: K escapees from random weights, each its own d_min
+            low, high = c.escape_d_min_range
+            for _ in range(c.escapees_per_generation):
+                x0 = s.rng.normal(0.0, c.sigma0, dim)
+                s.escape_cmas.append(CMAES(x0, c.sigma0, c.escapee_popsize, int(s.rng.integers(2**31)), c.diagonal))
+                s.escape_d_mins.append(float(high - (high - low) * s.rng.random()))
+        env_kw = self._env_kwargs(stage.scenario, "escape")
+        chaser = self.chaser_policy()
+        tasks, sizes = [], []
+        for k, cma_k in enumerate(s.escape_cmas):
+            seeds = [int(s.rng.integers(2**31)) for _ in range(c.escape_rollouts)]
+            d_min = s.escape_d_mins[k]
+            candidates = cma_k.ask()
+            sizes.append(len(candidates))
+            for x in candidates:
+                spec = NamedEscapee(f"gen{stage.generation}_escapee{k}",
+                                    MLPEscapee(self.escapee_policy(x, d_min, stage.generation)))  # fmt: skip
+                tasks += [EpisodeTask(env_kw, chaser, spec, seed, {"d_min": d_min}) for seed in seeds]
+        episodes = self.executor.map(tasks)
+        returns = np.array([e.returns["escapee_0"] for e in episodes])
+        per_escapee, i = [], 0
+        for k, cma_k in enumerate(s.escape_cmas):
+            n = sizes[k] * c.escape_rollouts
+            fit = returns[i : i + n].reshape(sizes[k], -1).mean(axis=1)
+            i += n
+            cma_k.tell(fit)
+            per_escapee.append(fit)
+        allfit = np.concatenate(per_escapee)
+        row = _fitness_row(allfit, episodes)
+        row["escapee_best"] = [float(f.max()) for f in per_escapee]
+        row["escapee_mean"] = [float(f.mean()) for f in per_escapee]
+        return row
+
+    def _finish_stage(self, stage: Stage) -> None:
+        s = self.state
+        if stage.kind == "chase":
+            s.chaser_params = s.chaser_cma.mean
+            s.chaser_cma = None
+            policy = self.chaser_policy()
+            policy.save(self.run_dir / f"chaser_gen{stage.generation}.npz", scenario=stage.scenario)
+            policy.save(self.run_dir / "chaser.npz", scenario=stage.scenario)
+        else:
+            new = [Adversary(f"gen{stage.generation}_escapee{k}", cma.mean, s.escape_d_mins[k], stage.generation)
+                   for k, cma in enumerate(s.escape_cmas)]  # fmt: skip
+            order = s.rng.permutation(len(new))
+            held = set(order[: self.cfg.heldout_per_generation].tolist())
+            for k, adv in enumerate(new):
+                folder = "heldout" if k in held else "ensemble"
+                (s.heldout if k in held else s.ensemble).append(adv)
+                self.escapee_policy(adv.params, adv.d_min, adv.generation).save(
+                    self.run_dir / folder / f"{adv.name}.npz"
+                )
+            s.escape_cmas, s.escape_d_mins = [], []
+        s.stage += 1
+        s.iteration = 0
+        self.logger.flush(s.log, plot=True)
+
+    def _checkpoint(self) -> None:
+        atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(self.state))
+
+    def close(self) -> None:
+        if self._executor is not None:
+            self._executor.close()
+            self._executor = None
+
+
+def _static():
+    from chase_escape.escapees import StaticEscapee
+
+    return StaticEscapee()
+
+
+def _fitness_row(fitness: np.ndarray, episodes: list) -> dict[str, Any]:
+    return {
+        "fitness_mean": float(fitness.mean()),
+        "fitness_std": float(fitness.std()),
+        "fitness_best": float(fitness.max()),
+        "catches": float(np.mean([e.catches for e in episodes])),
+        "fall_rate": 100.0 * float(np.mean([e.fall_step is not None for e in episodes])),
+        "steps": int(sum(e.length for e in episodes)),
+    }

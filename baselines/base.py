@@ -1,0 +1,45 @@
+"""The algorithm contract every trainer follows, and the registry ``chase-escape train`` reads.
+
+An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers:
+
+- ``train(max_iterations=None, callback=None) -> bool``: run (or continue) training, checkpointing
+  after every iteration; ``callback(row) -> bool`` sees each iteration's log row and stops
+  training by returning ``False`` (the SB3 callback contract); returns whether training finished;
+- ``policies() -> dict``: the current policies (``"chaser"`` and, where there are any, the
+  escapee ``"ensemble"`` and ``"heldout"`` sets);
+- ``run_dir``: where the checkpoint, logs, plots and ``.npz`` policies live.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+
+class Algorithm(Protocol):
+    run_dir: Path
+
+    def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool: ...
+
+    def policies(self) -> dict[str, Any]: ...
+
+
+def _cmaes(name: str):
+    def build(config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
+        from .adversarial import CMAESTrainer
+
+        return CMAESTrainer(name, config, run_dir, resume=resume)
+
+    return build
+
+
+ALGORITHMS: dict[str, Callable[..., Algorithm]] = {
+    name: _cmaes(name) for name in ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag")
+}
+
+
+def make_algorithm(name: str, config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
+    if name not in ALGORITHMS:
+        raise ValueError(f"--algo: expected one of {sorted(ALGORITHMS)}, got {name!r}")
+    return ALGORITHMS[name](config, run_dir, resume=resume)

@@ -1,0 +1,95 @@
+"""Typed configuration of the CMA-ES trainers (CleanRL style: one dataclass, a help string per field).
+
+Every field can be set from the CLI with ``--set FIELD=VALUE`` (tuples as ``1000,1000,2000``); the
+resolved config is saved as ``config.json`` in the run folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any, get_args, get_origin, get_type_hints
+
+
+def _f(default: Any, help: str) -> Any:
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass(frozen=True)
+class CMAESConfig:
+    chaser: str = _f("laikago", "chaser robot: laikago or unicycle")
+    seed: int = _f(0, "seeds CMA-ES sampling, rollout seeds, adversary sampling and splits")
+    generations: int = _f(3, "N: generations of Algorithm 1")
+    chase_iterations: tuple[int, ...] = _f((1000, 1000, 2000), "N_p per generation (CMA iterations)")
+    escape_iterations: int = _f(200, "N_a: CMA iterations per escapee per generation")
+    escapees_per_generation: int = _f(8, "K: escapees trained per generation")
+    heldout_per_generation: int = _f(4, "of those, held out for the unseen-adversary test")
+    chaser_popsize: int = _f(256, "CMA-ES population of the chaser")
+    escapee_popsize: int = _f(256, "CMA-ES population of each escapee")
+    sigma0: float = _f(0.1, "CMA-ES initial step size")
+    diagonal: bool = _f(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
+    chase_rollouts: int = _f(8, "rollouts per chaser candidate, each against a sampled adversary")
+    escape_rollouts: int = _f(1, "rollouts per escapee candidate")
+    max_steps: int = _f(2000, "episode length in env steps (0.002 s each)")
+    d_min: float = _f(0.5, "catch distance when training the chaser")
+    escape_d_min_range: tuple[float, float] = _f((0.5, 1.0), "each escapee's d_min is drawn from (low, high]")
+    catch_bonus: float = _f(1.0, "w1 of Eq. 1")
+    pose_weight: float = _f(0.0005, "w2 of Eq. 1")
+    symmetry_weight: float = _f(0.0005, "w3 of Eq. 1 (applied by the rollout API)")
+    hidden: tuple[int, ...] = _f((64, 64), "hidden layer widths of every policy")
+    eval_every: int = _f(10, "evaluate the chaser's CMA mean every this many iterations")
+    eval_episodes: int = _f(20, "episodes per evaluation of the CMA mean")
+    executor: str = _f("pool", "serial, pool or ray")
+    workers: int = _f(2, "pool / Ray workers")
+
+    def __post_init__(self) -> None:
+        if len(self.chase_iterations) < self.generations:
+            raise ValueError(
+                f"chase_iterations: expected {self.generations} values (one per generation), "
+                f"got {self.chase_iterations}"
+            )
+        if not 0 <= self.heldout_per_generation < max(self.escapees_per_generation, 1):
+            raise ValueError("heldout_per_generation: expected fewer held-out than trained escapees per generation")
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=1)
+
+    @classmethod
+    def from_json(cls, text: str) -> CMAESConfig:
+        data = json.loads(text)
+        hints = get_type_hints(cls)
+        for k, v in data.items():
+            if get_origin(hints[k]) is tuple:
+                data[k] = tuple(v)
+        return cls(**data)
+
+    def override(self, assignments: list[str]) -> CMAESConfig:
+        """Apply ``FIELD=VALUE`` strings, parsed by each field's type."""
+        hints = get_type_hints(type(self))
+        names = {f.name for f in fields(self)}
+        changes: dict[str, Any] = {}
+        for item in assignments:
+            key, sep, raw = item.partition("=")
+            if not sep or key not in names:
+                raise ValueError(f"--set: expected FIELD=VALUE with FIELD one of {sorted(names)}, got {item!r}")
+            changes[key] = _parse(hints[key], raw, key)
+        return dataclasses.replace(self, **changes)
+
+
+def _parse(hint: Any, raw: str, key: str) -> Any:
+    try:
+        if get_origin(hint) is tuple:
+            item = get_args(hint)[0]
+            return tuple(item(x) for x in raw.split(",") if x)
+        if hint is bool:
+            if raw.lower() not in ("true", "false", "1", "0"):
+                raise ValueError(raw)
+            return raw.lower() in ("true", "1")
+        return hint(raw)
+    except ValueError:
+        raise ValueError(f"--set {key}: cannot read {raw!r} as {hint}") from None
+
+
+def help_text() -> str:
+    return "\n".join(f"  {f.name} = {f.default!r}: {f.metadata['help']}" for f in fields(CMAESConfig))

@@ -1,0 +1,54 @@
+"""The learning curve of paper Fig. 5 (left): the chaser's fitness, mean +- std per iteration,
+one colour per generation, with the CMA mean's evaluations as points; escapee stages below."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def learning_curve(log: list[dict[str, Any]], path: str | Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chase = [r for r in log if r["kind"] == "chase"]
+    escape = [r for r in log if r["kind"] == "escape"]
+    fig, axes = plt.subplots(2 if escape else 1, 1, figsize=(8, 6 if escape else 4), squeeze=False)
+    ax = axes[0, 0]
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    x0 = 0
+    for g in sorted({r["generation"] for r in chase}):
+        rows = [r for r in chase if r["generation"] == g]
+        x = x0 + np.arange(1, len(rows) + 1)
+        mean = np.array([r["fitness_mean"] for r in rows])
+        std = np.array([r["fitness_std"] for r in rows])
+        colour = colours[(g - 1) % len(colours)]
+        ax.plot(x, mean, color=colour, label=f"generation {g}")
+        ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25)
+        ev = [(xi, r["eval_return_mean"]) for xi, r in zip(x, rows) if "eval_return_mean" in r]
+        if ev:
+            ax.plot(*zip(*ev), "o", color=colour, markersize=4, markeredgecolor="black")
+        x0 += len(rows)
+    ax.set_xlabel("chaser CMA-ES iteration")
+    ax.set_ylabel("chaser return")
+    ax.set_title("LearnToChase: population mean +- std (points: CMA mean, evaluated)")
+    ax.legend(loc="lower right")
+    if escape:
+        ax2 = axes[1, 0]
+        for g in sorted({r["generation"] for r in escape}):
+            rows = [r for r in escape if r["generation"] == g]
+            best = np.array([r["escapee_mean"] for r in rows])
+            for k in range(best.shape[1]):
+                ax2.plot(np.arange(1, len(rows) + 1), best[:, k], color=colours[(g - 1) % len(colours)], alpha=0.7)
+        ax2.set_xlabel("escapee CMA-ES iteration")
+        ax2.set_ylabel("escapee return (population mean)")
+        ax2.set_title("LearnToEscape: one line per escapee, coloured by generation")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

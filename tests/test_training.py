@@ -1,0 +1,147 @@
+"""CMA-ES trainers: Algorithm 1 end to end, exact resume after SIGKILL, learning beats random init."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from baselines.adversarial import plan_stages
+from baselines.base import make_algorithm
+from baselines.cmaes import CMAES
+from baselines.config import CMAESConfig
+from baselines.presets import preset
+from chase_escape import MLPPolicy, evaluate
+
+
+def _history(run_dir):
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    return [(r["kind"], r["generation"], r["iteration"], r["fitness_mean"], r["fitness_std"],
+             r["fitness_best"], r["steps"]) for r in rows]  # fmt: skip
+
+
+def test_cmaes_wrapper_maximises_and_pickles():
+    import pickle
+
+    es = CMAES(np.zeros(5), 0.5, 12, seed=3)
+    for _ in range(60):
+        x = es.ask()
+        es.tell(-np.sum((x - 2.0) ** 2, axis=1))
+    assert es.mean == pytest.approx(np.full(5, 2.0), abs=0.1)
+    twin = pickle.loads(pickle.dumps(es))
+    assert np.array_equal(twin.ask(), es.ask())  # the sampling generator travels with it
+
+
+def test_plan_follows_algorithm_1():
+    cfg = preset("paper")
+    stages = plan_stages("cmaes-adversarial", cfg)
+    assert [(s.kind, s.generation, s.iterations, s.scenario) for s in stages] == [
+        ("chase", 1, 1000, "static_zigzag"), ("escape", 1, 200, "learned"),
+        ("chase", 2, 1000, "learned"), ("escape", 2, 200, "learned"), ("chase", 3, 2000, "learned"),
+    ]  # fmt: skip
+    assert [(s.kind, s.iterations, s.scenario) for s in plan_stages("cmaes-circular", cfg)] == [
+        ("chase", 4000, "circular")
+    ]
+    # paper: K = 8 escapees per generation, 4 held out: 16 adversaries over 2 escape stages
+    assert cfg.escapees_per_generation * (cfg.generations - 1) == 16 and cfg.heldout_per_generation == 4
+
+
+def test_smoke_runs_algorithm_1_end_to_end(tmp_path):
+    cfg = preset("smoke")
+    trainer = make_algorithm("cmaes-adversarial", cfg, tmp_path / "run")
+    assert trainer.train() is True
+    trainer.close()
+    run = tmp_path / "run"
+    history = _history(run)
+    assert len(history) == sum(cfg.chase_iterations) + cfg.escape_iterations
+    assert {h[1] for h in history if h[0] == "chase"} == {1, 2}
+    assert len(list((run / "ensemble").glob("*.npz"))) == 1
+    assert len(list((run / "heldout").glob("*.npz"))) == 1
+    assert (run / "learning_curve.png").stat().st_size > 10_000
+    pol = trainer.policies()
+    assert [a.name for a in pol["ensemble"]][0] == "static" and len(pol["heldout"]) == 1
+    chaser = MLPPolicy.load(run / "chaser.npz", robot="unicycle", role="chaser")
+    assert np.array_equal(chaser.get_params(), pol["chaser"].get_params())
+    held = MLPPolicy.load(next((run / "heldout").glob("*.npz")), role="escapee")
+    assert 0.5 < held.metadata["d_min"] <= 1.0
+
+
+def _train_cmd(out, *extra):
+    return [sys.executable, "-m", "chase_escape.cli", "train", "--preset", "smoke", "--out", str(out),
+            "--set", "chase_iterations=8,8", "--set", "escape_iterations=4", "--no-report", *extra]  # fmt: skip
+
+
+def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
+    full, killed = tmp_path / "full", tmp_path / "killed"
+    subprocess.run(_train_cmd(full), check=True, capture_output=True, timeout=300)
+    proc = subprocess.Popen(_train_cmd(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # kill mid-run, once a few iterations are checkpointed
+        log = killed / "metrics.jsonl"
+        if (killed / "checkpoint.pkl").exists() and log.exists() and len(log.read_text().splitlines()) >= 5:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = len(_history(killed))
+    assert 0 < partial < len(_history(full)), "the kill should land mid-run"
+    subprocess.run(_train_cmd(killed, "--resume"), check=True, capture_output=True, timeout=300)
+    assert _history(killed) == _history(full)
+    a = MLPPolicy.load(full / "chaser.npz").get_params()
+    b = MLPPolicy.load(killed / "chaser.npz").get_params()
+    assert np.array_equal(a, b)
+
+
+def test_stopping_and_resuming_in_process_is_exact(tmp_path):
+    cfg = preset("smoke")
+    whole = make_algorithm("cmaes-adversarial", cfg, tmp_path / "whole")
+    whole.train()
+    parts = make_algorithm("cmaes-adversarial", cfg, tmp_path / "parts")
+    assert parts.train(max_iterations=4) is False
+    assert parts.train(callback=lambda row: row["iteration"] < 1) is False  # the callback stops it
+    again = make_algorithm("cmaes-adversarial", cfg, tmp_path / "parts", resume=True)
+    assert again.train() is True
+    assert _history(tmp_path / "parts") == _history(tmp_path / "whole")
+
+
+def test_run_folder_guards(tmp_path):
+    cfg = preset("smoke")
+    make_algorithm("cmaes-cone", cfg, tmp_path / "r").train(max_iterations=1)
+    with pytest.raises(FileExistsError, match="pass --resume"):
+        make_algorithm("cmaes-cone", cfg, tmp_path / "r")
+    with pytest.raises(ValueError, match="another algo or config"):
+        make_algorithm("cmaes-cone", cfg.override(["seed=5"]), tmp_path / "r", resume=True)
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        make_algorithm("cmaes-cone", cfg, tmp_path / "nothing", resume=True)
+
+
+def test_config_overrides_parse_by_type():
+    cfg = CMAESConfig().override(["chase_iterations=5,6,7", "sigma0=0.2", "diagonal=false", "chaser=unicycle"])
+    assert (cfg.chase_iterations, cfg.sigma0, cfg.diagonal, cfg.chaser) == ((5, 6, 7), 0.2, False, "unicycle")
+    assert CMAESConfig.from_json(cfg.to_json()) == cfg
+    with pytest.raises(ValueError, match="FIELD one of"):
+        cfg.override(["sigma=0.2"])
+    with pytest.raises(ValueError, match="cannot read 'abc'"):
+        cfg.override(["sigma0=abc"])
+    with pytest.raises(ValueError, match="one per generation"):
+        CMAESConfig(generations=3, chase_iterations=(1, 2))
+
+
+def test_cmaes_on_the_unicycle_beats_random_init_by_a_margin(tmp_path):
+    cfg = preset("smoke").override(["chase_iterations=15,1", "chaser_popsize=12", "max_steps=1000",
+                                    "chase_rollouts=2", "eval_every=100"])  # fmt: skip
+    trainer = make_algorithm("cmaes-cone", cfg, tmp_path / "cone")
+    trainer.train()
+    env = {"chaser": "unicycle", "scenario": "cone", "max_steps": 1000}
+    trained = evaluate(env, trainer.policies()["chaser"], None, episodes=10, seed=500).summary
+    rng = np.random.default_rng(7)
+    randoms = [evaluate(env, MLPPolicy.random(5, 2, rng, 0.1), None, episodes=10, seed=500).summary
+               for _ in range(5)]  # fmt: skip
+    random_return = np.mean([r["chaser_return_mean"] for r in randoms])
+    assert trained["chaser_return_mean"] > random_return + 1.0
+    assert trained["mean_catches"] >= 1.0 > np.mean([r["mean_catches"] for r in randoms])
