@@ -122,6 +122,7 @@ class CMAESTrainer:
             run = {"algo": algo, "config": json.loads(config.to_json())}
             atomic_write_bytes(self.run_dir / "run.json", json.dumps(run, indent=1).encode())
         self.logger = RunLogger(self.run_dir)
+        self.logger.rewrite(self.state.log)
         self._executor = None
 
     # --- policies ------------------------------------------------------------------------------

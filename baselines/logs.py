@@ -1,7 +1,9 @@
 """What a user sees of a run: tqdm progress, metrics.jsonl / metrics.csv, TensorBoard, the learning curve.
 
-The log rows live in the checkpointed trainer state; the files here are rewritten from them
-(atomically), so after a resume they hold exactly the iterations the run has, none twice.
+The log rows live in the checkpointed trainer state. ``metrics.jsonl`` gets each row appended once
+its iteration is checkpointed, and is rewritten from the checkpoint whenever a run (re)starts, so
+after a resume it holds exactly the iterations the run has, none twice; ``metrics.csv`` and the
+plot are rewritten at the end of each stage.
 TensorBoard scalars go to ``run_dir/tb`` when ``torch.utils.tensorboard`` is importable.
 """
 
@@ -37,6 +39,8 @@ class RunLogger:
         return tqdm(total=stage.iterations, initial=start, desc=desc, unit="it", dynamic_ncols=True)
 
     def iteration(self, row: dict[str, Any], bar: tqdm) -> None:
+        with open(self.run_dir / "metrics.jsonl", "a") as f:
+            f.write(json.dumps(row) + "\n")
         bar.update(1)
         bar.set_postfix(best=f"{row['fitness_best']:.2f}", mean=f"{row['fitness_mean']:.2f}",
                         sps=f"{row['sps']:.0f}")  # fmt: skip
@@ -47,9 +51,12 @@ class RunLogger:
                     self._tb.add_scalar(f"{row['kind']}/{key}", row[key], step)
             self._tb.flush()
 
+    def rewrite(self, log: list[dict[str, Any]]) -> None:
+        """``metrics.jsonl`` from the checkpointed rows (drops a row appended after the last checkpoint)."""
+        atomic_write_bytes(self.run_dir / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in log).encode())
+
     def flush(self, log: list[dict[str, Any]], plot: bool = False) -> None:
-        lines = "".join(json.dumps(r) + "\n" for r in log)
-        atomic_write_bytes(self.run_dir / "metrics.jsonl", lines.encode())
+        self.rewrite(log)
         if log:
             keys = sorted({k for r in log for k in r if not isinstance(r[k], list)})
             buf = io.StringIO()
