@@ -4,7 +4,8 @@ Stages, each a run of CMA iterations (ask -> evaluate through the executor -> te
 
 - ``cmaes-adversarial``: for generation g = 1..N: LearnToChase (generation 1 against the static
   zigzag escapee pi_a^0; later ones in the ``learned`` scenario against adversaries sampled from
-  the ensemble, the chaser warm-started from the previous mean), then, for g < N, LearnToEscape:
+  the ensemble, which starts as pi_a^0 plus any ``extra_escapees`` by name, the chaser
+  warm-started from the previous mean), then, for g < N, LearnToEscape:
   K escapees from random weights, each with its own d_min from (0.5, 1.0], in ``escape`` mode (a
   fall does not end the episode), trained side by side; a random split sends K - H of them to the
   ensemble and H to the held-out set. The paper's 16 adversaries (8 + 8) are N - 1 = 2 escape
@@ -33,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from chase_escape.checkpoint import atomic_write_bytes
-from chase_escape.escapees import MLPEscapee
+from chase_escape.escapees import MLPEscapee, make_escapee
 from chase_escape.evaluation import NamedEscapee, evaluation_tasks
 from chase_escape.executors import EpisodeTask, make_executor
 from chase_escape.metrics import summarize
@@ -70,8 +71,8 @@ def plan_stages(algo: str, cfg: CMAESConfig) -> list[Stage]:
 
 @dataclass
 class Adversary:
-    name: str
-    params: np.ndarray | None  # None: the static escapee pi_a^0
+    name: str  # for params None, a registered escapee name (pi_a^0 is "static")
+    params: np.ndarray | None
     d_min: float
     generation: int
 
@@ -117,7 +118,10 @@ class CMAESTrainer:
             rng = np.random.default_rng(config.seed)
             dim = MLPPolicy(self.obs_dim, self.act_dim, config.hidden).num_params
             self.state = TrainState(rng=rng, chaser_params=np.zeros(dim))
-            self.state.ensemble = [Adversary("static", None, config.d_min, 0)]
+            names = ["static", *config.extra_escapees]
+            self.state.ensemble = [Adversary(name, None, config.d_min, 0) for name in names]
+            for name in names:
+                make_escapee(name)  # an unknown name fails now, not in a worker
             self.run_dir.mkdir(parents=True, exist_ok=True)
             run = {"algo": algo, "config": json.loads(config.to_json())}
             atomic_write_bytes(self.run_dir / "run.json", json.dumps(run, indent=1).encode())
@@ -137,7 +141,7 @@ class CMAESTrainer:
 
     def _spec(self, adv: Adversary) -> Any:
         if adv.params is None:
-            return NamedEscapee(adv.name, _static())
+            return NamedEscapee(adv.name, make_escapee(adv.name))
         return NamedEscapee(adv.name, MLPEscapee(self.escapee_policy(adv.params, adv.d_min, adv.generation)))
 
     def policies(self) -> dict[str, Any]:
@@ -154,9 +158,11 @@ class CMAESTrainer:
         return {"chaser": c.chaser, "scenario": scenario, "mode": mode, "max_steps": c.max_steps,
                 "d_min": c.d_min, "catch_bonus": c.catch_bonus, "pose_weight": c.pose_weight}  # fmt: skip
 
-    def _chase_opponents(self) -> list[Adversary]:
+    def _chase_opponents(self, stage: Stage) -> list[Adversary]:
         s = self.state
-        if self.algo == "cmaes-single" and len(s.ensemble) > 1:
+        if stage.scenario != "learned":  # a still target: generation 1 and the hand-designed baselines
+            return s.ensemble[:1]
+        if self.algo == "cmaes-single" and any(a.params is not None for a in s.ensemble):
             return [s.ensemble[-1]]
         return s.ensemble
 
@@ -209,7 +215,7 @@ class CMAESTrainer:
         s, c = self.state, self.cfg
         if s.chaser_cma is None:  # warm start from the previous generation's mean
             s.chaser_cma = CMAES(s.chaser_params, c.sigma0, c.chaser_popsize, int(s.rng.integers(2**31)), c.diagonal)
-        opponents = self._chase_opponents()
+        opponents = self._chase_opponents(stage)
         pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]
         env_kw = self._env_kwargs(stage.scenario, "chase")
         t_cma = time.perf_counter()
@@ -310,12 +316,6 @@ class CMAESTrainer:
         if self._executor is not None:
             self._executor.close()
             self._executor = None
-
-
-def _static():
-    from chase_escape.escapees import StaticEscapee
-
-    return StaticEscapee()
 
 
 def _fitness_row(fitness: np.ndarray, episodes: list) -> dict[str, Any]:

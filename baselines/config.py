@@ -38,6 +38,7 @@ class CMAESConfig:
     pose_weight: float = _f(0.0005, "w2 of Eq. 1")
     symmetry_weight: float = _f(0.0005, "w3 of Eq. 1 (applied by the rollout API)")
     hidden: tuple[int, ...] = _f((64, 64), "hidden layer widths of every policy")
+    extra_escapees: tuple[str, ...] = _f((), "registered escapee names added to the initial ensemble beside pi_a^0")
     eval_every: int = _f(10, "evaluate the chaser's CMA mean every this many iterations")
     eval_episodes: int = _f(20, "episodes per evaluation of the CMA mean")
     executor: str = _f("pool", "serial, pool or ray")
@@ -81,7 +82,7 @@ def _parse(hint: Any, raw: str, key: str) -> Any:
     try:
         if get_origin(hint) is tuple:
             item = get_args(hint)[0]
-            return tuple(item(x) for x in raw.split(",") if x)
+            return tuple(item(x.strip()) for x in raw.split(",") if x.strip())
         if hint is bool:
             if raw.lower() not in ("true", "false", "1", "0"):
                 raise ValueError(raw)

@@ -2,8 +2,10 @@
 
 - ``paper``: every number as in the paper (Laikago; days on 2 cores).
 - ``small``: a Laikago run that learns on a 2-core machine in a few hours: population 32, one
-  rollout per candidate, 3000-step episodes (2000 steps were too short to learn from a fall in our
-  feasibility runs), 150 / 100 / 100 chaser iterations, 4 escapees per generation (2 held out).
+  rollout per candidate, 3000-step episodes (shorter ones were too short to learn from a fall in
+  our feasibility runs), 150 / 100 / 100 chaser iterations, 4 escapees per generation (2 held
+  out), and no symmetry term: with w3 = 0.0005 the population learned to fall at once (a fall ends
+  the style penalties; measured: 100 % falls from iteration 25 on, see docs/results.md).
 - ``demo``: the README's main job: Algorithm 1 in full (3 generations, learned escapees, held-out
   set) on the unicycle chaser, about 5 minutes on 2 cores.
 - ``smoke``: seconds, for tests.
@@ -26,6 +28,7 @@ PRESETS: dict[str, CMAESConfig] = {
         escapee_popsize=16,
         chase_rollouts=1,
         max_steps=3000,
+        symmetry_weight=0.0,
         eval_every=10,
         eval_episodes=10,
     ),

@@ -54,6 +54,8 @@ def _baselines():
 
 def _train(args: argparse.Namespace) -> int:
     bl = _baselines()
+    for module in args.imports:
+        importlib.import_module(module)
     if args.list_fields:
         print(bl.config.help_text())
         return 0
@@ -91,7 +93,7 @@ def _eval(args: argparse.Namespace) -> int:
     policy = args.chaser_policy
     if policy not in ("pursuit", "stand"):
         policy = f"mlp:{policy}"
-    env_kwargs = {"chaser": args.chaser, "scenario": args.scenario, "mode": args.mode}
+    env_kwargs = {"chaser": args.chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps}
     executor = make_executor(args.executor, workers=args.workers)
     try:
         result = evaluate(env_kwargs, policy, args.escapee or ["static"], args.episodes, args.seed, executor)
@@ -137,6 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--escapee", action="append", help="escapee name (repeat for an ensemble); default static")
     ev.add_argument("--mode", choices=("chase", "escape"), default="chase")
     ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--max-steps", type=int, help="episode length (default: the scenario's)")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
     ev.add_argument("--workers", type=int, default=2)
@@ -170,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     _env_args(spaces, "cone")
     spaces.set_defaults(func=_spaces)
 
-    for cmd in (ev, esc):
+    for cmd in (ev, esc, tr):
         cmd.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                          help="import MODULE first (it may register escapees)")  # fmt: skip
     return parser

@@ -1,5 +1,9 @@
 """Aggregate episodes into the paper's figures: fall / catch / escape rates (%), mean distance (m),
-chaser speed (m/s) and heading error theta (rad) as in Table II, and mean returns as in Table I."""
+chaser speed (m/s) and heading error theta (rad) as in Table II, and mean returns as in Table I.
+
+The three rates classify each episode by what came first (caught before any fall, fell before
+any catch, neither) and sum to 100; ``any_fall_rate`` counts every episode with a fall, caught
+before it or not, which matters for chasers that catch and then fall."""
 
 from __future__ import annotations
 
@@ -26,6 +30,7 @@ def summarize(episodes: Sequence[Episode]) -> dict[str, Any]:
         "catch_rate": 100.0 * outcomes.count("catch") / n,
         "escape_rate": 100.0 * outcomes.count("escape") / n,
         "mean_catches": float(np.mean([e.catches for e in episodes])),
+        "any_fall_rate": 100.0 * sum(e.fall_step is not None for e in episodes) / n,
         "mean_distance": float(np.mean([e.mean_distance for e in episodes])),
         "mean_speed": float(np.mean([e.mean_speed for e in episodes])),
         "mean_heading_error": float(np.mean([e.mean_heading_error for e in episodes])),
@@ -42,7 +47,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     s = summary
     return (
         f"episodes {s['episodes']}: fall {s['fall_rate']:.0f}%  catch {s['catch_rate']:.0f}%  "
-        f"escape {s['escape_rate']:.0f}%  catches/episode {s['mean_catches']:.2f}\n"
+        f"escape {s['escape_rate']:.0f}%  catches/episode {s['mean_catches']:.2f}  "
+        f"fell at some point {s['any_fall_rate']:.0f}%\n"
         f"distance {s['mean_distance']:.2f} m  speed {s['mean_speed']:.2f} m/s  "
         f"theta {s['mean_heading_error']:.2f} rad  length {s['mean_length']:.0f} steps\n"
         f"chaser return {s['chaser_return_mean']:.3f} +- {s['chaser_return_std']:.3f}  "

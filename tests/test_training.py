@@ -145,3 +145,16 @@ def test_cmaes_on_the_unicycle_beats_random_init_by_a_margin(tmp_path):
     random_return = np.mean([r["chaser_return_mean"] for r in randoms])
     assert trained["chaser_return_mean"] > random_return + 1.0
     assert trained["mean_catches"] >= 1.0 > np.mean([r["mean_catches"] for r in randoms])
+
+
+def test_registered_escapees_join_the_training_ensemble(tmp_path):
+    cfg = preset("smoke").override(["extra_escapees=flee,circle"])
+    trainer = make_algorithm("cmaes-adversarial", cfg, tmp_path / "run")
+    assert trainer.train() is True
+    names = [a.name for a in trainer.policies()["ensemble"]]
+    assert names[:3] == ["static", "flee", "circle"] and len(names) == 4
+    stage2 = trainer.stages[2]
+    assert [a.name for a in trainer._chase_opponents(stage2)] == names
+    assert [a.name for a in trainer._chase_opponents(trainer.stages[0])] == ["static"]
+    with pytest.raises(ValueError, match="unknown escapee 'nope'"):
+        make_algorithm("cmaes-adversarial", cfg.override(["extra_escapees=nope"]), tmp_path / "bad")
