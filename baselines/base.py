@@ -34,9 +34,33 @@ def _cmaes(name: str):
     return build
 
 
+def _matd3(name: str):
+    def build(config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
+        from .matd3 import MATD3Trainer
+
+        return MATD3Trainer(name, config, run_dir, resume=resume)
+
+    return build
+
+
+CMAES_ALGORITHMS = ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag")
+ACTOR_CRITIC_ALGORITHMS = ("maddpg", "matd3")
 ALGORITHMS: dict[str, Callable[..., Algorithm]] = {
-    name: _cmaes(name) for name in ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag")
+    **{name: _cmaes(name) for name in CMAES_ALGORITHMS},
+    **{name: _matd3(name) for name in ACTOR_CRITIC_ALGORITHMS},
 }
+
+
+def default_config(name: str, preset: str = "demo") -> Any:
+    """The config an algorithm starts from: a CMA-ES preset, or MATD3's defaults (MADDPG's settings
+    for ``maddpg``); ``--set`` then overrides fields."""
+    if name in ACTOR_CRITIC_ALGORITHMS:
+        from .matd3 import config_for
+
+        return config_for(name)
+    from .presets import preset as cmaes_preset
+
+    return cmaes_preset(preset)
 
 
 def make_algorithm(name: str, config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:

@@ -1,7 +1,7 @@
-"""Typed configuration of the CMA-ES trainers (CleanRL style: one dataclass, a help string per field).
+"""Typed trainer configurations (CleanRL style: one frozen dataclass, a help string per field).
 
 Every field can be set from the CLI with ``--set FIELD=VALUE`` (tuples as ``1000,1000,2000``); the
-resolved config is saved as ``config.json`` in the run folder.
+resolved config is saved in the run folder's ``run.json``.
 """
 
 from __future__ import annotations
@@ -16,8 +16,40 @@ def _f(default: Any, help: str) -> Any:
     return field(default=default, metadata={"help": help})
 
 
+class ConfigMixin:
+    """JSON round trip, ``--set`` overrides and help for the trainer config dataclasses."""
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=1)
+
+    @classmethod
+    def from_json(cls, text: str):
+        data = json.loads(text)
+        hints = get_type_hints(cls)
+        for k, v in data.items():
+            if get_origin(hints[k]) is tuple:
+                data[k] = tuple(v)
+        return cls(**data)
+
+    def override(self, assignments: list[str]):
+        """Apply ``FIELD=VALUE`` strings, parsed by each field's type."""
+        hints = get_type_hints(type(self))
+        names = {f.name for f in fields(self)}
+        changes: dict[str, Any] = {}
+        for item in assignments:
+            key, sep, raw = item.partition("=")
+            if not sep or key not in names:
+                raise ValueError(f"--set: expected FIELD=VALUE with FIELD one of {sorted(names)}, got {item!r}")
+            changes[key] = _parse(hints[key], raw, key)
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def help_text(cls) -> str:
+        return "\n".join(f"  {f.name} = {f.default!r}: {f.metadata['help']}" for f in fields(cls))
+
+
 @dataclass(frozen=True)
-class CMAESConfig:
+class CMAESConfig(ConfigMixin):
     chaser: str = _f("laikago", "chaser robot: laikago or unicycle")
     seed: int = _f(0, "seeds CMA-ES sampling, rollout seeds, adversary sampling and splits")
     generations: int = _f(3, "N: generations of Algorithm 1")
@@ -53,30 +85,6 @@ class CMAESConfig:
         if not 0 <= self.heldout_per_generation < max(self.escapees_per_generation, 1):
             raise ValueError("heldout_per_generation: expected fewer held-out than trained escapees per generation")
 
-    def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), indent=1)
-
-    @classmethod
-    def from_json(cls, text: str) -> CMAESConfig:
-        data = json.loads(text)
-        hints = get_type_hints(cls)
-        for k, v in data.items():
-            if get_origin(hints[k]) is tuple:
-                data[k] = tuple(v)
-        return cls(**data)
-
-    def override(self, assignments: list[str]) -> CMAESConfig:
-        """Apply ``FIELD=VALUE`` strings, parsed by each field's type."""
-        hints = get_type_hints(type(self))
-        names = {f.name for f in fields(self)}
-        changes: dict[str, Any] = {}
-        for item in assignments:
-            key, sep, raw = item.partition("=")
-            if not sep or key not in names:
-                raise ValueError(f"--set: expected FIELD=VALUE with FIELD one of {sorted(names)}, got {item!r}")
-            changes[key] = _parse(hints[key], raw, key)
-        return dataclasses.replace(self, **changes)
-
 
 def _parse(hint: Any, raw: str, key: str) -> Any:
     try:
@@ -90,7 +98,3 @@ def _parse(hint: Any, raw: str, key: str) -> Any:
         return hint(raw)
     except ValueError:
         raise ValueError(f"--set {key}: cannot read {raw!r} as {hint}") from None
-
-
-def help_text() -> str:
-    return "\n".join(f"  {f.name} = {f.default!r}: {f.metadata['help']}" for f in fields(CMAESConfig))

@@ -52,3 +52,27 @@ def learning_curve(log: list[dict[str, Any]], path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def actor_critic_curves(log: list[dict[str, Any]], path: str | Path, window: int = 10) -> Path:
+    """Per-episode returns of both agents (moving average over ``window``), as paper Fig. 5 right."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    x = np.array([r["total_steps"] for r in log])
+    for key, label in (("charts/episodic_return_chaser", "chaser"), ("charts/episodic_return_escapee", "escapee")):
+        y = np.array([r[key] for r in log])
+        smooth = np.convolve(y, np.ones(window) / window, mode="valid") if len(y) >= window else y
+        ax.plot(x, y, alpha=0.25)
+        ax.plot(x[len(x) - len(smooth) :], smooth, label=f"{label} (moving mean of {window})")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("episode return")
+    ax.legend()
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -53,6 +53,8 @@ def evaluate_run(run_dir: str | Path, episodes: int = 20, executor: Any = None, 
 
 def final_report(trainer: Any, episodes: int = 20, video: bool = True) -> str:
     """Evaluate, plot and film a finished run; write ``summary.json``; return the printed summary."""
+    if trainer.algo in ("maddpg", "matd3"):
+        return actor_critic_report(trainer, episodes, video)
     run_dir = trainer.run_dir
     results = evaluate_run(run_dir, episodes, trainer.executor)
     atomic_write_bytes(run_dir / "summary.json", json.dumps(results, indent=1).encode())
@@ -78,3 +80,28 @@ def film(run_dir: Path, cfg: Any, seed: int = 0) -> Path:
                               escapee=held[0] if held else "static", seed=seed, frame_every=20)  # fmt: skip
     finally:
         env.close()
+
+
+def actor_critic_report(trainer: Any, episodes: int = 20, video: bool = True) -> str:
+    """MADDPG / MATD3: evaluation of both actors, per-episode learning curves (paper Fig. 5 right)."""
+    from .plots import actor_critic_curves
+
+    run_dir, cfg, pols = trainer.run_dir, trainer.cfg, trainer.policies()
+    env_kw = {"chaser": cfg.chaser, "scenario": cfg.scenario, "max_steps": cfg.max_steps,
+              "action_repeat": cfg.action_repeat}  # fmt: skip
+    summary = evaluate(env_kw, pols["chaser"], pols.get("escapee", cfg.escapee), episodes, 0).summary
+    atomic_write_bytes(run_dir / "summary.json", json.dumps(summary, indent=1).encode())
+    actor_critic_curves(trainer.state.log, run_dir / "learning_curve.png")
+    lines = [f"run {run_dir} ({trainer.algo}, {cfg.chaser}): {trainer.state.steps:,} env steps in "
+             f"{trainer.state.seconds / 60:.1f} min", format_summary(summary)]  # fmt: skip
+    if video:
+        env = parallel_env(chaser=cfg.chaser, scenario=cfg.scenario, max_steps=cfg.max_steps,
+                           action_repeat=cfg.action_repeat, render_mode="rgb_array")  # fmt: skip
+        try:
+            path = record_episode(env, pols["chaser"], run_dir / "chaser.gif", escapee=pols.get("escapee", cfg.escapee),
+                                  seed=0, frame_every=2)  # fmt: skip
+        finally:
+            env.close()
+        lines.append(f"video: {path}")
+    lines.append(f"learning curve: {run_dir / 'learning_curve.png'}")
+    return "\n".join(lines)

@@ -56,15 +56,12 @@ def _train(args: argparse.Namespace) -> int:
     bl = _baselines()
     for module in args.imports:
         importlib.import_module(module)
+    cfg = bl.base.default_config(args.algo, args.preset)
     if args.list_fields:
-        print(bl.config.help_text())
+        print(cfg.help_text())
         return 0
-    overrides = {"chaser": args.chaser} if args.chaser else {}
-    if args.executor:
-        overrides["executor"] = args.executor
-    if args.workers:
-        overrides["workers"] = args.workers
-    cfg = bl.presets.preset(args.preset, **overrides).override(args.set)
+    shortcuts = {"chaser": args.chaser, "executor": args.executor, "workers": args.workers}
+    cfg = cfg.override([f"{k}={v}" for k, v in shortcuts.items() if v is not None] + args.set)
     trainer = bl.base.make_algorithm(args.algo, cfg, args.out, resume=args.resume)
     try:
         finished = trainer.train(max_iterations=args.max_iterations)
@@ -151,9 +148,17 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument(
         "--algo",
         default="cmaes-adversarial",
-        choices=("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag"),
+        choices=(
+            "cmaes-adversarial",
+            "cmaes-single",
+            "cmaes-cone",
+            "cmaes-circular",
+            "cmaes-zigzag",
+            "maddpg",
+            "matd3",
+        ),
     )
-    tr.add_argument("--preset", default="demo", choices=("paper", "small", "demo", "smoke"))
+    tr.add_argument("--preset", default="demo", choices=("paper", "small", "demo", "smoke"), help="CMA-ES presets")
     tr.add_argument("--out", default="runs/demo", help="run folder")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
     tr.add_argument("--chaser", choices=sorted(CHASERS), help="override the preset's chaser")

@@ -1,0 +1,113 @@
+"""MATD3 / MADDPG: the target computation, export to the shared policy format, learning, resume."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from baselines.matd3 import MADDPG_SETTINGS, MATD3Trainer, actor_to_policy, config_for
+from chase_escape import MLPPolicy, evaluate
+
+FAST = {"escapee_learns": False, "scenario": "cone", "learning_starts": 1000, "updates_per_step": 1.0,
+        "eval_every": 1000, "eval_episodes": 5}  # fmt: skip
+
+
+def _trainer(tmp_path, algo="matd3", **kw):
+    return MATD3Trainer(algo, config_for(algo, **{**FAST, **kw}), tmp_path / algo)
+
+
+def _batch(trainer, n=8):
+    dims = trainer.state.learner.dims
+    g = torch.Generator().manual_seed(0)
+    b = {"state": torch.randn(n, dims["state"], generator=g), "next_state": torch.randn(n, dims["state"], generator=g),
+         "done": torch.zeros(n, 1)}  # fmt: skip
+    for a in ("chaser_0", "escapee_0"):
+        b[f"next_obs_{a}"] = torch.randn(n, dims[f"obs_{a}"], generator=g)
+        b[f"rew_{a}"] = torch.ones(n, 1)
+        b[f"next_act_{a}"] = torch.zeros(n, dims[f"act_{a}"])
+    return b
+
+
+def test_matd3_target_takes_the_twin_minimum(tmp_path):
+    tr = _trainer(tmp_path, gamma=0.5)
+    nets = tr.state.learner.nets["chaser_0"]
+    with torch.no_grad():  # critic targets that output constants 4 and 2, whatever the input
+        for target, value in zip(nets.critic_targets, (4.0, 2.0)):
+            for p in target.parameters():
+                p.zero_()
+            target[-1].bias.fill_(value)
+    batch = _batch(tr)
+    batch["done"][0] = 1.0
+    y = tr.state.learner.td_target("chaser_0", batch, {"chaser_0": torch.zeros(8, 2), "escapee_0": torch.zeros(8, 2)})
+    assert y[0].item() == pytest.approx(1.0)  # done: the reward alone
+    assert y[1:].flatten().tolist() == pytest.approx([1.0 + 0.5 * 2.0] * 7)  # r + gamma min(4, 2)
+    tr.close()
+
+
+def test_target_policy_smoothing_is_clipped_noise(tmp_path):
+    tr = _trainer(tmp_path, target_noise=0.2, target_noise_clip=0.3)
+    learner = tr.state.learner
+    obs = torch.zeros(1000, learner.dims["obs_chaser_0"])
+    clean = learner.nets["chaser_0"].actor_target(obs)
+    smoothed = learner.target_actions("chaser_0", obs)
+    delta = smoothed - clean.clamp(-1, 1)
+    assert delta.abs().max() <= 0.3 + 1e-6 and delta.std() > 0.1
+    big = learner.target_actions("chaser_0", obs, noise=torch.full_like(clean, 5.0))  # clipped, then [-1, 1]
+    assert torch.allclose(big, (clean + 0.3).clamp(-1, 1))
+    tr.close()
+    maddpg = _trainer(tmp_path, algo="maddpg")
+    m = maddpg.state.learner
+    assert (m.cfg.n_critics, m.cfg.target_noise, m.cfg.policy_delay) == (1, 0.0, 1) == tuple(MADDPG_SETTINGS.values())
+    assert len(m.nets["chaser_0"].critics) == 1
+    assert torch.equal(m.target_actions("chaser_0", obs), m.nets["chaser_0"].actor_target(obs).clamp(-1, 1))
+    maddpg.close()
+
+
+def test_exported_actor_matches_torch_and_survives_save_load(tmp_path):
+    tr = _trainer(tmp_path)
+    actor = tr.state.learner.nets["chaser_0"].actor
+    policy = actor_to_policy(actor, {"robot": "unicycle", "role": "chaser"})
+    obs = np.random.default_rng(0).normal(size=(16, 5))
+    with torch.no_grad():
+        expected = actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+    assert policy.act(obs) == pytest.approx(expected, abs=1e-5)
+    loaded = MLPPolicy.load(policy.save(tmp_path / "c.npz"), robot="unicycle")
+    assert np.array_equal(loaded.act(obs), policy.act(obs))
+    tr.close()
+
+
+@pytest.mark.parametrize("algo", ["maddpg", "matd3"])
+def test_learns_to_catch_on_the_unicycle(tmp_path, algo):
+    tr = _trainer(tmp_path, algo=algo, episodes=60)
+    initial = tr.policies()["chaser"]
+    assert tr.train() is True
+    env = {"chaser": "unicycle", "scenario": "cone", "max_steps": 200, "action_repeat": 10}
+    before = evaluate(env, initial, None, episodes=10, seed=77).summary
+    after = evaluate(env, tr.policies()["chaser"], None, episodes=10, seed=77).summary
+    assert after["mean_catches"] >= 2.0 and after["mean_catches"] >= before["mean_catches"] + 1.5
+    assert after["chaser_return_mean"] > before["chaser_return_mean"] + 5.0
+    assert (tmp_path / algo / "chaser.npz").exists()
+    tr.close()
+
+
+def test_resume_continues_exactly(tmp_path):
+    kw = {"episodes": 4, "learning_starts": 300, "max_steps": 100}
+    whole = MATD3Trainer("matd3", config_for("matd3", **{**FAST, **kw}), tmp_path / "whole")
+    whole.train()
+    part = MATD3Trainer("matd3", config_for("matd3", **{**FAST, **kw}), tmp_path / "part")
+    assert part.train(max_iterations=2) is False
+    part.close()
+    again = MATD3Trainer("matd3", config_for("matd3", **{**FAST, **kw}), tmp_path / "part", resume=True)
+    assert again.train() is True
+
+    def rows(d):
+        return [{k: v for k, v in json.loads(line).items() if "seconds" not in k and k != "SPS"}
+                for line in (d / "metrics.jsonl").read_text().splitlines()]  # fmt: skip
+
+    assert rows(tmp_path / "part") == rows(tmp_path / "whole")
+    a = whole.policies()["chaser"].get_params()
+    b = again.policies()["chaser"].get_params()
+    assert np.array_equal(a, b)
