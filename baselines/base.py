@@ -43,17 +43,32 @@ def _matd3(name: str):
     return build
 
 
+def _sb3(name: str):
+    def build(config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
+        from .sb3 import SB3Trainer
+
+        return SB3Trainer(name, config, run_dir, resume=resume)
+
+    return build
+
+
 CMAES_ALGORITHMS = ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag")
 ACTOR_CRITIC_ALGORITHMS = ("maddpg", "matd3")
+SB3_ALGORITHMS = ("sb3-ppo", "sb3-sac")
 ALGORITHMS: dict[str, Callable[..., Algorithm]] = {
     **{name: _cmaes(name) for name in CMAES_ALGORITHMS},
     **{name: _matd3(name) for name in ACTOR_CRITIC_ALGORITHMS},
+    **{name: _sb3(name) for name in SB3_ALGORITHMS},
 }
 
 
 def default_config(name: str, preset: str = "demo") -> Any:
-    """The config an algorithm starts from: a CMA-ES preset, or MATD3's defaults (MADDPG's settings
-    for ``maddpg``); ``--set`` then overrides fields."""
+    """The config an algorithm starts from: a CMA-ES preset, MATD3's defaults (MADDPG's settings
+    for ``maddpg``) or SB3's; ``--set`` then overrides fields."""
+    if name in SB3_ALGORITHMS:
+        from .sb3 import SB3Config
+
+        return SB3Config()
     if name in ACTOR_CRITIC_ALGORITHMS:
         from .matd3 import config_for
 

@@ -82,12 +82,15 @@ def _mlp(n_in: int, n_out: int, hidden: tuple[int, ...], out_tanh: bool) -> nn.S
 
 
 def actor_to_policy(actor: nn.Sequential, metadata: dict[str, Any]) -> MLPPolicy:
-    """The torch actor as an ``MLPPolicy`` (same network: ``x @ W.T + b`` with tanh everywhere)."""
-    linears = [m for m in actor if isinstance(m, nn.Linear)]
-    flat = np.concatenate([np.concatenate([m.weight.detach().numpy().T.ravel(), m.bias.detach().numpy()])
-                           for m in linears])  # fmt: skip
-    hidden = tuple(m.out_features for m in linears[:-1])
-    return MLPPolicy(linears[0].in_features, linears[-1].out_features, hidden, flat.astype(np.float64), metadata)
+    """The torch actor as an ``MLPPolicy`` (the same network, tanh everywhere)."""
+    return MLPPolicy.from_layers(linear_layers(actor), metadata)
+
+
+def linear_layers(modules: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(weight, bias)`` of every ``nn.Linear`` in ``modules``, in order."""
+    return [
+        (m.weight.detach().cpu().numpy(), m.bias.detach().cpu().numpy()) for m in modules if isinstance(m, nn.Linear)
+    ]
 
 
 class ReplayBuffer:

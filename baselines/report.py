@@ -55,6 +55,8 @@ def final_report(trainer: Any, episodes: int = 20, video: bool = True) -> str:
     """Evaluate, plot and film a finished run; write ``summary.json``; return the printed summary."""
     if trainer.algo in ("maddpg", "matd3"):
         return actor_critic_report(trainer, episodes, video)
+    if trainer.algo.startswith("sb3-"):
+        return sb3_report(trainer, episodes)
     run_dir = trainer.run_dir
     results = evaluate_run(run_dir, episodes, trainer.executor)
     atomic_write_bytes(run_dir / "summary.json", json.dumps(results, indent=1).encode())
@@ -105,3 +107,15 @@ def actor_critic_report(trainer: Any, episodes: int = 20, video: bool = True) ->
         lines.append(f"video: {path}")
     lines.append(f"learning curve: {run_dir / 'learning_curve.png'}")
     return "\n".join(lines)
+
+
+def sb3_report(trainer: Any, episodes: int = 20) -> str:
+    """SB3 chasers: the exported policy evaluated against the training escapees."""
+    cfg = trainer.cfg
+    env_kw = {"chaser": cfg.chaser, "scenario": cfg.scenario, "max_steps": cfg.max_steps,
+              "action_repeat": cfg.action_repeat}  # fmt: skip
+    summary = evaluate(env_kw, trainer.policies()["chaser"], list(cfg.escapees), episodes, 0).summary
+    atomic_write_bytes(trainer.run_dir / "summary.json", json.dumps(summary, indent=1).encode())
+    return (
+        f"run {trainer.run_dir} ({trainer.algo}, {cfg.chaser}): {trainer.steps:,} env steps\n{format_summary(summary)}"
+    )

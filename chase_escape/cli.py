@@ -27,6 +27,11 @@ from .escapees import list_escapees
 from .robots import CHASERS
 from .scenarios import SCENARIOS
 
+# The trainers live in the optional `baselines` package; their names are listed here so that
+# `--help` works without it.
+ALGOS = ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag",
+         "maddpg", "matd3", "sb3-ppo", "sb3-sac")  # fmt: skip
+
 
 def _env_args(cmd: argparse.ArgumentParser, scenario: str) -> None:
     cmd.add_argument("--chaser", choices=sorted(CHASERS), default="unicycle")
@@ -145,19 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.set_defaults(func=_eval)
 
     tr = sub.add_parser("train", help="train a chaser (and escapees): extra 'baselines'")
-    tr.add_argument(
-        "--algo",
-        default="cmaes-adversarial",
-        choices=(
-            "cmaes-adversarial",
-            "cmaes-single",
-            "cmaes-cone",
-            "cmaes-circular",
-            "cmaes-zigzag",
-            "maddpg",
-            "matd3",
-        ),
-    )
+    tr.add_argument("--algo", default="cmaes-adversarial", choices=ALGOS)
     tr.add_argument("--preset", default="demo", choices=("paper", "small", "demo", "smoke"), help="CMA-ES presets")
     tr.add_argument("--out", default="runs/demo", help="run folder")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
