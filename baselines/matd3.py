@@ -47,6 +47,7 @@ class MATD3Config(ConfigMixin):
     escapee: str = _f("static", "registered escapee played when escapee_learns is False")
     seed: int = _f(0, "seeds torch, the noise, the buffer sampling and the episode seeds")
     episodes: int = _f(300, "training budget in episodes")
+    max_seconds: float = _f(0.0, "also stop once training has used this much wall-clock time (0: no limit)")
     max_steps: int = _f(200, "episode length in env steps (200 x 10 x 0.002 s = the paper's 4 s)")
     action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
     hidden: tuple[int, ...] = _f((64, 64), "hidden widths of actors and critics")
@@ -311,7 +312,7 @@ class MATD3Trainer:
     # --- training ------------------------------------------------------------------------------
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:
         s, cfg, done = self.state, self.cfg, 0
-        while s.episode < cfg.episodes:
+        while s.episode < cfg.episodes and not (cfg.max_seconds and s.seconds >= cfg.max_seconds):
             if max_iterations is not None and done >= max_iterations:
                 return False
             row = self._episode()

@@ -10,6 +10,8 @@
   a finished run ends with an evaluation summary, ``learning_curve.png`` and ``chaser.gif``.
 - ``chase-escape eval --run runs/demo``: evaluate a run's chaser against its ensemble and its
   held-out adversaries.
+- ``chase-escape grid --algo matd3 --grid actor_lr=1e-3,3e-4 --grid tau=0.005,0.01``: one training
+  run per grid point, through the executors, and a table of the results.
 - ``chase-escape escapees``: list every escapee name (built-ins, registered, entry points).
 - ``chase-escape spaces``: print each agent's observation and action space.
 """
@@ -77,6 +79,29 @@ def _train(args: argparse.Namespace) -> int:
             print(bl.report.final_report(trainer, episodes=args.eval_episodes))
     finally:
         trainer.close()
+    return 0
+
+
+def _grid(args: argparse.Namespace) -> int:
+    bl = _baselines()
+    from baselines.grid import grid_search
+
+    from .executors import make_executor
+
+    grid = {}
+    for item in args.grid:
+        key, sep, values = item.partition("=")
+        if not sep or not values:
+            raise SystemExit(f"--grid: expected FIELD=V1,V2,..., got {item!r}")
+        grid[key] = values.split(",")
+    del bl
+    executor = make_executor(args.executor, workers=args.workers)
+    try:
+        rows = grid_search(args.algo, grid, args.out, executor, base=args.set, preset=args.preset)
+    finally:
+        executor.close()
+    print((Path(args.out) / "results.md").read_text())
+    print(f"{len(rows)} trials; table: {Path(args.out) / 'results.csv'}")
     return 0
 
 
@@ -163,6 +188,16 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--eval-episodes", type=int, default=20, help="episodes per final evaluation")
     tr.add_argument("--no-report", action="store_true", help="skip the final evaluation, plot and video")
     tr.set_defaults(func=_train)
+
+    gr = sub.add_parser("grid", help="hyper-parameter grid search, one training run per point")
+    gr.add_argument("--algo", default="matd3", choices=ALGOS)
+    gr.add_argument("--preset", default="demo", choices=("paper", "small", "demo", "smoke"), help="CMA-ES presets")
+    gr.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2", help="a field and its values")
+    gr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="fixed for every trial")
+    gr.add_argument("--out", default="runs/grid")
+    gr.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
+    gr.add_argument("--workers", type=int, default=2)
+    gr.set_defaults(func=_grid)
 
     esc = sub.add_parser("escapees", help="list the escapee names")
     esc.set_defaults(func=_escapees)

@@ -26,7 +26,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 from .rollout import Episode, rollout
 
@@ -79,6 +79,8 @@ class Executor(Protocol):
 
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]: ...
 
+    def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]: ...
+
     def close(self) -> None: ...
 
 
@@ -87,6 +89,10 @@ class SerialExecutor:
 
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
         return run_tasks(list(tasks))
+
+    def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
+        """``[fn(item) for item in items]``: any work, not only episodes (e.g. grid-search trials)."""
+        return [fn(item) for item in items]
 
     def close(self) -> None:
         pass
@@ -125,21 +131,27 @@ class ProcessExecutor(SerialExecutor):
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
         tasks = list(tasks)
         size = max(1, -(-len(tasks) // (self.workers * self.chunks_per_worker)))
-        chunks = {i: tasks[i : i + size] for i in range(0, len(tasks), size)}
-        results: dict[int, list[Episode]] = {}
-        while chunks:
+        chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
+        return [ep for chunk in self.call(run_tasks, chunks) for ep in chunk]
+
+    def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
+        """``[fn(item) for item in items]`` on the workers, in order; ``fn`` must be importable.
+        Items whose worker died are re-run on a rebuilt pool."""
+        pending = dict(enumerate(items))
+        results: dict[int, Any] = {}
+        while pending:
             pool = self._ensure_pool()
-            futures = {i: pool.submit(run_tasks, chunk) for i, chunk in chunks.items()}
+            futures = {i: pool.submit(fn, item) for i, item in pending.items()}
             broken = False
             for i, fut in futures.items():
                 try:
                     results[i] = fut.result()
-                    del chunks[i]
+                    del pending[i]
                 except BrokenProcessPool:
                     broken = True
             if broken:
                 self._restart()
-        return [ep for i in sorted(results) for ep in results[i]]
+        return [results[i] for i in range(len(items))]
 
     def _restart(self) -> None:
         self.restarts += 1
@@ -210,6 +222,10 @@ class RayExecutor(SerialExecutor):
         size = max(1, -(-len(tasks) // (self.workers * 4)))
         chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
         return [ep for chunk in self._pool.map(lambda a, c: a.run.remote(c), chunks) for ep in chunk]
+
+    def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
+        remote = self._ray.remote(num_cpus=1, max_retries=3)(fn)
+        return self._ray.get([remote.remote(item) for item in items])
 
     def close(self) -> None:
         for a in getattr(self, "_actors", []):

@@ -1,0 +1,76 @@
+"""Hyper-parameter grid search (the paper grid-searched MADDPG and MATD3), through the executors.
+
+Every point of the grid is a full training run in its own folder under ``out`` (so an interrupted
+search can be re-run: finished trials are read back, not trained again), evaluated at the end with
+the algorithm's own evaluation; the table, sorted by the final chaser return, is written as
+``results.csv`` and ``results.md``.
+
+    chase-escape grid --algo matd3 --grid actor_lr=1e-3,3e-4 --grid tau=0.005,0.01 \\
+        --set episodes=60 --out runs/grid_matd3
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+from pathlib import Path
+from typing import Any
+
+from chase_escape.checkpoint import atomic_write_bytes
+
+from .base import default_config, make_algorithm
+
+
+def grid_points(grid: dict[str, list[str]]) -> list[list[str]]:
+    """Every combination, as ``FIELD=VALUE`` lists."""
+    keys = list(grid)
+    return [[f"{k}={v}" for k, v in zip(keys, values)] for values in itertools.product(*(grid[k] for k in keys))]
+
+
+def run_trial(job: tuple[str, str, list[str], str]) -> dict[str, Any]:
+    """Train one grid point to the end (or resume it) and return its row of the results table."""
+    algo, preset, assignments, run_dir = job
+    result_file = Path(run_dir) / "trial.json"
+    if result_file.exists():
+        return json.loads(result_file.read_text())
+    cfg = default_config(algo, preset).override(assignments)
+    resume = (Path(run_dir) / "checkpoint.pkl").exists() or (Path(run_dir) / "model.zip").exists()
+    trainer = make_algorithm(algo, cfg, run_dir, resume=resume)
+    try:
+        trainer.train()
+        last = trainer.state.log[-1]
+        row = {"point": dict(a.split("=", 1) for a in assignments),
+               "metrics": {k: v for k, v in last.items() if k.startswith("eval")}, "run": str(run_dir)}  # fmt: skip
+    finally:
+        trainer.close()
+    atomic_write_bytes(result_file, json.dumps(row).encode())
+    return row
+
+
+def grid_search(
+    algo: str, grid: dict[str, list[str]], out: str | Path, executor: Any, base: list[str] = (), preset: str = "demo"
+) -> list[dict[str, Any]]:
+    out = Path(out)
+    points = grid_points(grid)
+    jobs = [(algo, preset, [*base, *p], str(out / f"trial_{i:03d}")) for i, p in enumerate(points)]
+    trials = executor.call(run_trial, jobs)
+    rows = [{**{k: t["point"][k] for k in grid}, **t["metrics"], "run": t["run"]} for t in trials]
+    key = next((k for k in ("eval/chaser_return", "eval_return_mean") if k in rows[0]), None)
+    if key is not None:
+        rows.sort(key=lambda r: -r[key])
+    cols = [*grid, *sorted({k for t in trials for k in t["metrics"]}), "run"]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, cols, extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_bytes(out / "results.csv", buf.getvalue().encode())
+    md = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    md += ["| " + " | ".join(_fmt(r.get(c, "")) for c in cols) + " |" for r in rows]
+    atomic_write_bytes(out / "results.md", ("\n".join(md) + "\n").encode())
+    return rows
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.3f}" if isinstance(v, float) else str(v)
