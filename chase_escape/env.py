@@ -160,9 +160,7 @@ class ChaseEscapeEnv(ParallelEnv):
         self._trails: tuple[list, list] = ([], [])
         if self.render_mode is not None:
             self._record_trails(start)
-        e = self.escapee.pose
-        heading_error = wrap_angle(math.atan2(e.y - start.y, e.x - start.x) - start.yaw)
-        info = self._common_info(start, self._d_prev, heading_error, False, False, False)
+        info = self._common_info(start, self._d_prev, self._heading_error(start), False, False, False)
         info["physics_error"] = False
         return self._observations(start), {CHASER: dict(info), ESCAPEE: dict(info)}
 
@@ -184,8 +182,7 @@ class ChaseEscapeEnv(ParallelEnv):
 
         pose = self.chaser.pose2d()
         d = self._distance(pose)
-        e = self.escapee.pose
-        heading_error = wrap_angle(math.atan2(e.y - pose.y, e.x - pose.x) - pose.yaw)
+        heading_error = self._heading_error(pose)
         caught = d <= self.d_min
         r_chaser, chaser_terms = chaser_reward(
             self._d_prev, d, heading_error, caught,
@@ -203,6 +200,8 @@ class ChaseEscapeEnv(ParallelEnv):
             else:  # re-place; the next step's progress starts from the new distance
                 self.escapee.pose = self._plan.place(pose)
                 d_next = self._distance(pose)
+                if self.render_mode is not None:
+                    self._trails[1].append(None)  # no trail line across the jump
         limit = self.scenario.escape_distance
         if limit is not None and d > limit:
             escaped = True
@@ -275,6 +274,11 @@ class ChaseEscapeEnv(ParallelEnv):
     def _distance(self, chaser: Pose2D) -> float:
         e = self.escapee.pose
         return math.hypot(e.x - chaser.x, e.y - chaser.y)
+
+    def _heading_error(self, chaser: Pose2D) -> float:
+        """theta: the angle from the chaser's heading to the direction of the escapee, in [-pi, pi)."""
+        e = self.escapee.pose
+        return wrap_angle(math.atan2(e.y - chaser.y, e.x - chaser.x) - chaser.yaw)
 
     def _observations(self, chaser: Pose2D) -> dict[str, np.ndarray]:
         e = self.escapee.pose

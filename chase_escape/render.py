@@ -31,7 +31,7 @@ def place_marker(client: int, body: int, pose: Pose2D, height: float) -> None:
 def frame(client: int, trails: tuple[Sequence, Sequence], size: tuple[int, int]) -> np.ndarray:
     """An ``(H, W, 3)`` uint8 frame looking at both agents, trails drawn (chaser blue, escapee red)."""
     width, height = size
-    (cx, cy), (ex, ey) = trails[0][-1], trails[1][-1]
+    (cx, cy), (ex, ey) = trails[0][-1], next(p for p in reversed(trails[1]) if p is not None)
     separation = math.hypot(ex - cx, ey - cy)
     view = p.computeViewMatrixFromYawPitchRoll(
         cameraTargetPosition=((cx + ex) / 2, (cy + ey) / 2, 0.2),
@@ -46,8 +46,20 @@ def frame(client: int, trails: tuple[Sequence, Sequence], size: tuple[int, int])
     image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
     transform = np.asarray(proj).reshape(4, 4).T @ np.asarray(view).reshape(4, 4).T
     for trail, colour in ((trails[0], CHASER_TRAIL), (trails[1], ESCAPEE_TRAIL)):
-        _draw_polyline(image, _project(transform, trail, width, height), colour)
+        for run in _runs(trail):
+            _draw_polyline(image, _project(transform, run, width, height), colour)
     return image
+
+
+def _runs(trail: Sequence) -> list[list]:
+    """The trail split at ``None`` entries (a re-placed escapee jumps: no line across the jump)."""
+    runs: list[list] = [[]]
+    for point in trail:
+        if point is None:
+            runs.append([])
+        else:
+            runs[-1].append(point)
+    return [r for r in runs if r]
 
 
 def _project(transform: np.ndarray, trail: Sequence, width: int, height: int) -> np.ndarray:

@@ -73,7 +73,9 @@ class Episode:
         return d
 
 
-class _ChaserActor:
+class ChaserActor:
+    """A chaser policy spec (see the module docstring) as ``act(obs) -> action``."""
+
     def __init__(self, spec: Any) -> None:
         if isinstance(spec, str) and spec.startswith("mlp:"):
             spec = MLPPolicy.load(spec[4:], role="chaser")
@@ -124,7 +126,7 @@ def play(
     with_state: bool = False,
 ) -> Iterator[Transition]:
     """Yield the transitions of one episode; the chaser's reward includes the symmetry term."""
-    actor = chaser if isinstance(chaser, _ChaserActor) else _ChaserActor(chaser)
+    actor = chaser if isinstance(chaser, ChaserActor) else ChaserActor(chaser)
     e_actor = escapee if isinstance(escapee, EscapeeActor) else EscapeeActor(escapee, env)
     obs, infos = env.reset(seed=seed, options=options)
     e_actor.reset(escapee_rng(seed))

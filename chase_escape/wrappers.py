@@ -17,7 +17,7 @@ import gymnasium as gym
 
 from .env import CHASER, ESCAPEE, ChaseEscapeEnv
 from .evaluation import resolve_escapee
-from .rollout import EscapeeActor, _ChaserActor, escapee_rng
+from .rollout import ChaserActor, EscapeeActor, escapee_rng
 
 
 class ChaserEnv(gym.Env):
@@ -88,7 +88,7 @@ class EscapeeEnv(gym.Env):
         **env_kwargs: Any,
     ):
         self.game = ChaseEscapeEnv(scenario=scenario, mode=mode, **env_kwargs)
-        self.chaser = _ChaserActor(chaser_policy)
+        self.chaser = ChaserActor(chaser_policy)
         self.d_min_range = d_min_range
         self.observation_space = self.game.observation_space(ESCAPEE)
         self.action_space = self.game.action_space(ESCAPEE)
