@@ -184,12 +184,14 @@ class CMAESTrainer:
                 bar = self.logger.progress(stage, self.state.iteration)
                 while self.state.iteration < stage.iterations:
                     if max_iterations is not None and done >= max_iterations:
+                        self.save_current_chaser()
                         return False
                     row = self._iterate(stage)
                     done += 1
                     self._checkpoint()
                     self.logger.iteration(row, bar)
                     if callback is not None and callback(row) is False:
+                        self.save_current_chaser()
                         return False
                 bar.close()
                 self._finish_stage(stage)
@@ -308,6 +310,12 @@ class CMAESTrainer:
         s.stage += 1
         s.iteration = 0
         self.logger.flush(s.log, plot=True)
+
+    def save_current_chaser(self) -> Path:
+        """``chaser_current.npz``: the chaser's CMA mean now, for a run stopped mid-stage."""
+        path = self.run_dir / "chaser_current.npz"
+        self.chaser_policy().save(path, stage=self.state.stage, iteration=self.state.iteration)
+        return path
 
     def _checkpoint(self) -> None:
         atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(self.state))
