@@ -311,18 +311,29 @@ class MATD3Trainer:
 
     # --- training ------------------------------------------------------------------------------
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:
+        from tqdm.auto import tqdm
+
         s, cfg, done = self.state, self.cfg, 0
+        bar = tqdm(
+            total=cfg.episodes, initial=s.episode, desc=f"{self.algo} ({cfg.chaser})", unit="ep", dynamic_ncols=True
+        )
         while s.episode < cfg.episodes and not (cfg.max_seconds and s.seconds >= cfg.max_seconds):
             if max_iterations is not None and done >= max_iterations:
+                bar.close()
                 return False
             row = self._episode()
             done += 1
+            bar.update(1)
+            returns = (row["charts/episodic_return_chaser"], row["charts/episodic_return_escapee"])
+            bar.set_postfix(chaser=f"{returns[0]:.2f}", escapee=f"{returns[1]:.2f}", SPS=f"{row['SPS']:.0f}")
             s.torch_rng = torch.get_rng_state()
             atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(s))
             with open(self.run_dir / "metrics.jsonl", "a") as f:
                 f.write(json.dumps(row) + "\n")
             if callback is not None and callback(row) is False:
+                bar.close()
                 return False
+        bar.close()
         self.save_policies()
         return True
 
