@@ -120,7 +120,8 @@ def _eval(args: argparse.Namespace) -> int:
     policy = args.chaser_policy
     if policy not in ("pursuit", "stand"):
         policy = f"mlp:{policy}"
-    env_kwargs = {"chaser": args.chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps}
+    env_kwargs = {"chaser": args.chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps,
+                  "action_repeat": args.action_repeat}  # fmt: skip
     executor = make_executor(args.executor, workers=args.workers)
     try:
         result = evaluate(env_kwargs, policy, args.escapee or ["static"], args.episodes, args.seed, executor)
@@ -167,6 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--mode", choices=("chase", "escape"), default="chase")
     ev.add_argument("--episodes", type=int, default=20)
     ev.add_argument("--max-steps", type=int, help="episode length (default: the scenario's)")
+    ev.add_argument("--action-repeat", type=int, default=1, help="simulation steps per env step (MATD3 runs: 10)")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
     ev.add_argument("--workers", type=int, default=2)

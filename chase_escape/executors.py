@@ -24,10 +24,11 @@ import warnings
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
+from .env import ChaseEscapeEnv
 from .rollout import Episode, rollout
 
 
@@ -42,16 +43,13 @@ class EpisodeTask:
     options: dict[str, Any] | None = None
     symmetry_weight: float = 0.0
     record: bool = False
-    tag: Any = field(default=None, compare=False)
 
 
 _ENV_CACHE: OrderedDict[str, Any] = OrderedDict()
 _ENV_CACHE_SIZE = 4
 
 
-def _cached_env(env_kwargs: dict[str, Any]):
-    from .env import ChaseEscapeEnv
-
+def _cached_env(env_kwargs: dict[str, Any]) -> ChaseEscapeEnv:
     key = repr(sorted(env_kwargs.items()))
     env = _ENV_CACHE.get(key)
     if env is None:
