@@ -70,6 +70,7 @@ def actor_critic_curves(log: list[dict[str, Any]], path: str | Path, window: int
         ax.plot(x[len(x) - len(smooth) :], smooth, label=f"{label} (moving mean of {window})")
     ax.set_xlabel("env steps")
     ax.set_ylabel("episode return")
+    ax.set_title("Simultaneous training: both agents' episode returns")
     ax.legend()
     fig.tight_layout()
     path = Path(path)
