@@ -369,13 +369,15 @@ class MATD3Trainer:
                     stats = s.learner.update(s.buffer.sample(cfg.batch_size, s.rng))
                     debt -= 1.0
         s.episode += 1
-        dt = time.perf_counter() - t0
+        evaluation = (
+            self.evaluate(cfg.eval_episodes) if s.episode % cfg.eval_every == 0 or s.episode == cfg.episodes else {}
+        )
+        dt = time.perf_counter() - t0  # evaluations count: wall-clock budgets compare with CMA-ES's
         s.seconds += dt
         row = {"episode": s.episode, "steps": n, "total_steps": s.steps, "seconds": dt, "total_seconds": s.seconds,
                "charts/episodic_return_chaser": ret[CHASER], "charts/episodic_return_escapee": ret[ESCAPEE],
                "catches": catches, "updates": s.learner.updates, "SPS": n / dt, **stats}  # fmt: skip
-        if s.episode % cfg.eval_every == 0 or s.episode == cfg.episodes:
-            row.update(self.evaluate(cfg.eval_episodes))
+        row.update(evaluation)
         s.log.append(row)
         return row
 
