@@ -65,6 +65,7 @@ class MATD3Config(ConfigMixin):
     target_noise_clip: float = _f(0.5, "clip of the smoothing noise")
     policy_delay: int = _f(2, "critic updates per actor / target update (MADDPG 1)")
     eval_every: int = _f(10, "evaluate the deterministic actors every this many episodes")
+    checkpoint_seconds: float = _f(30.0, "checkpoint when this long has passed since the last one (and at the end)")
     eval_episodes: int = _f(5, "episodes per evaluation")
 
 
@@ -289,6 +290,10 @@ class MATD3Trainer:
             run = {"algo": algo, "config": asdict(config)}
             atomic_write_bytes(self.run_dir / "run.json", json.dumps(run, indent=1).encode())
         torch.set_rng_state(self.state.torch_rng)
+        # Rows appended after the last checkpoint are dropped: a resumed run re-runs those episodes.
+        atomic_write_bytes(
+            self.run_dir / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in self.state.log).encode()
+        )
 
     # --- policies ------------------------------------------------------------------------------
     def policies(self) -> dict[str, Any]:
@@ -314,28 +319,34 @@ class MATD3Trainer:
         from tqdm.auto import tqdm
 
         s, cfg, done = self.state, self.cfg, 0
+        last_checkpoint = time.perf_counter()
         bar = tqdm(
             total=cfg.episodes, initial=s.episode, desc=f"{self.algo} ({cfg.chaser})", unit="ep", dynamic_ncols=True
         )
         while s.episode < cfg.episodes and not (cfg.max_seconds and s.seconds >= cfg.max_seconds):
             if max_iterations is not None and done >= max_iterations:
-                bar.close()
-                return False
+                break
             row = self._episode()
             done += 1
+            if time.perf_counter() - last_checkpoint >= cfg.checkpoint_seconds:
+                self._checkpoint()
+                last_checkpoint = time.perf_counter()
+            with open(self.run_dir / "metrics.jsonl", "a") as f:
+                f.write(json.dumps(row) + "\n")
             bar.update(1)
             returns = (row["charts/episodic_return_chaser"], row["charts/episodic_return_escapee"])
             bar.set_postfix(chaser=f"{returns[0]:.2f}", escapee=f"{returns[1]:.2f}", SPS=f"{row['SPS']:.0f}")
-            s.torch_rng = torch.get_rng_state()
-            atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(s))
-            with open(self.run_dir / "metrics.jsonl", "a") as f:
-                f.write(json.dumps(row) + "\n")
             if callback is not None and callback(row) is False:
-                bar.close()
-                return False
+                break
         bar.close()
+        self._checkpoint()
         self.save_policies()
-        return True
+        return s.episode >= cfg.episodes or bool(cfg.max_seconds and s.seconds >= cfg.max_seconds)
+
+    def _checkpoint(self) -> None:
+        # The replay buffer makes this costly (tens of MB), hence every checkpoint_seconds.
+        self.state.torch_rng = torch.get_rng_state()
+        atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(self.state))
 
     def _episode(self) -> dict[str, Any]:
         s, cfg = self.state, self.cfg
