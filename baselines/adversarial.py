@@ -23,7 +23,6 @@ killed run exactly: the resumed run's numbers equal an uninterrupted run's.
 
 from __future__ import annotations
 
-import json
 import pickle
 import time
 from collections.abc import Callable
@@ -41,6 +40,7 @@ from chase_escape.metrics import summarize
 from chase_escape.policies import MLPPolicy
 from chase_escape.robots import chaser_config
 
+from .base import open_run_dir
 from .cmaes import CMAES
 from .config import CMAESConfig
 from .logs import RunLogger
@@ -102,19 +102,11 @@ class CMAESTrainer:
         self.stages = plan_stages(algo, config)
         chaser_config(config.chaser)  # an unknown robot fails here, not in a worker
         self.obs_dim, self.act_dim = (27, 12) if config.chaser == "laikago" else (5, 2)
-        ckpt = self.run_dir / "checkpoint.pkl"
+        open_run_dir(self.run_dir, algo, config, resume)
         if resume:
-            if not ckpt.exists():
-                raise FileNotFoundError(f"--resume: no checkpoint in {self.run_dir}")
-            saved = json.loads((self.run_dir / "run.json").read_text())
-            if saved["algo"] != algo or CMAESConfig.from_json(json.dumps(saved["config"])) != config:
-                raise ValueError(f"--resume: {self.run_dir} holds a run with another algo or config; "
-                                 "resume it with the same --algo, --preset and --set")  # fmt: skip
-            with open(ckpt, "rb") as f:
+            with open(self.run_dir / "checkpoint.pkl", "rb") as f:
                 self.state: TrainState = pickle.load(f)
         else:
-            if ckpt.exists():
-                raise FileExistsError(f"{self.run_dir} already holds a run; pass --resume or choose another --out")
             rng = np.random.default_rng(config.seed)
             dim = MLPPolicy(self.obs_dim, self.act_dim, config.hidden).num_params
             self.state = TrainState(rng=rng, chaser_params=np.zeros(dim))
@@ -122,9 +114,6 @@ class CMAESTrainer:
             self.state.ensemble = [Adversary(name, None, config.d_min, 0) for name in names]
             for name in names:
                 make_escapee(name)  # an unknown name fails now, not in a worker
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            run = {"algo": algo, "config": json.loads(config.to_json())}
-            atomic_write_bytes(self.run_dir / "run.json", json.dumps(run, indent=1).encode())
         self.logger = RunLogger(self.run_dir)
         self.logger.rewrite(self.state.log)
         self._executor = None

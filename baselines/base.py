@@ -12,9 +12,12 @@ An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers:
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
+
+from chase_escape.checkpoint import atomic_write_bytes
 
 
 class Algorithm(Protocol):
@@ -23,6 +26,26 @@ class Algorithm(Protocol):
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool: ...
 
     def policies(self) -> dict[str, Any]: ...
+
+
+def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: str = "checkpoint.pkl") -> None:
+    """Check a run folder before training: ``resume`` needs ``marker`` and the same algo and config
+    (``run.json``); a fresh run needs a folder without ``marker``, and gets its ``run.json``."""
+    if resume:
+        if not (run_dir / marker).exists():
+            raise FileNotFoundError(f"--resume: no {marker} in {run_dir}")
+        saved = json.loads((run_dir / "run.json").read_text())
+        if saved["algo"] != algo or type(config).from_json(json.dumps(saved["config"])) != config:
+            raise ValueError(
+                f"--resume: {run_dir} holds a run with another algo or config; "
+                "resume it with the same --algo, --preset and --set"
+            )
+        return
+    if (run_dir / marker).exists():
+        raise FileExistsError(f"{run_dir} already holds a run; pass --resume or choose another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    run = {"algo": algo, "config": json.loads(config.to_json())}
+    atomic_write_bytes(run_dir / "run.json", json.dumps(run, indent=1).encode())
 
 
 def _cmaes(name: str):

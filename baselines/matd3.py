@@ -19,7 +19,7 @@ import json
 import pickle
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
 from chase_escape.rollout import play
 
+from .base import open_run_dir
 from .config import ConfigMixin, _f
 
 AGENTS = (CHASER, ESCAPEE)
@@ -255,18 +256,11 @@ class MATD3Trainer:
         torch.set_num_threads(1)  # 2x64 networks: threads cost more than they give
         self.env = ChaseEscapeEnv(chaser=config.chaser, scenario=config.scenario, max_steps=config.max_steps,
                                   action_repeat=config.action_repeat)  # fmt: skip
-        ckpt = self.run_dir / "checkpoint.pkl"
+        open_run_dir(self.run_dir, algo, config, resume)
         if resume:
-            if not ckpt.exists():
-                raise FileNotFoundError(f"--resume: no checkpoint in {self.run_dir}")
-            saved = json.loads((self.run_dir / "run.json").read_text())
-            if saved["algo"] != algo or MATD3Config.from_json(json.dumps(saved["config"])) != config:
-                raise ValueError(f"--resume: {self.run_dir} holds a run with another algo or config")
-            with open(ckpt, "rb") as f:
+            with open(self.run_dir / "checkpoint.pkl", "rb") as f:
                 self.state: MATD3State = pickle.load(f)
         else:
-            if ckpt.exists():
-                raise FileExistsError(f"{self.run_dir} already holds a run; pass --resume or choose another --out")
             torch.manual_seed(config.seed)
             env = self.env
             dims = {"state": env.state_space.shape[0]}
@@ -286,9 +280,6 @@ class MATD3Trainer:
                 }
             self.state = MATD3State(MATD3(dims, config, learners), ReplayBuffer(config.buffer_size, buf_dims),
                                     np.random.default_rng(config.seed), torch.get_rng_state())  # fmt: skip
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            run = {"algo": algo, "config": asdict(config)}
-            atomic_write_bytes(self.run_dir / "run.json", json.dumps(run, indent=1).encode())
         torch.set_rng_state(self.state.torch_rng)
         # Rows appended after the last checkpoint are dropped: a resumed run re-runs those episodes.
         atomic_write_bytes(

@@ -29,6 +29,7 @@ from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
 from chase_escape.wrappers import ChaserEnv
 
+from .base import open_run_dir
 from .config import ConfigMixin, _f
 from .matd3 import linear_layers
 
@@ -80,26 +81,16 @@ class SB3Trainer:
                                  vec_env_cls=vec_cls)  # fmt: skip
         cls = SAC if algo == "sb3-sac" else PPO
         model_path = self.run_dir / "model.zip"
+        open_run_dir(self.run_dir, algo, config, resume, marker="model.zip")
         if resume:
-            if not model_path.exists():
-                raise FileNotFoundError(f"--resume: no model in {self.run_dir}")
-            saved = json.loads((self.run_dir / "run.json").read_text())
-            if saved["algo"] != algo or SB3Config.from_json(json.dumps(saved["config"])) != config:
-                raise ValueError(f"--resume: {self.run_dir} holds a run with another algo or config")
             self.model = cls.load(model_path, env=self.venv)
             if algo == "sb3-sac" and (self.run_dir / "replay_buffer.pkl").exists():
                 self.model.load_replay_buffer(self.run_dir / "replay_buffer.pkl")
             self.log = [json.loads(line) for line in (self.run_dir / "metrics.jsonl").read_text().splitlines()]
         else:
-            if model_path.exists():
-                raise FileExistsError(f"{self.run_dir} already holds a run; pass --resume or choose another --out")
             kwargs = {"net_arch": [64, 64], "activation_fn": nn.Tanh}
             self.model = cls("MlpPolicy", self.venv, learning_rate=config.learning_rate, seed=config.seed,
                              policy_kwargs=kwargs, verbose=0)  # fmt: skip
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(
-                self.run_dir / "run.json", json.dumps({"algo": algo, "config": json.loads(config.to_json())}).encode()
-            )
             self.log = []
         self.state = self  # the CLI reads state.steps / state.seconds / state.log like the other trainers
 
