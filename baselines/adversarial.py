@@ -38,7 +38,7 @@ from chase_escape.evaluation import NamedEscapee, evaluation_tasks
 from chase_escape.executors import EpisodeTask, make_executor
 from chase_escape.metrics import summarize
 from chase_escape.policies import MLPPolicy
-from chase_escape.robots import chaser_config
+from chase_escape.robots import DotBot, chaser_dims
 
 from .base import open_run_dir
 from .cmaes import CMAES
@@ -100,8 +100,7 @@ class CMAESTrainer:
         self.algo, self.cfg = algo, config
         self.run_dir = Path(run_dir)
         self.stages = plan_stages(algo, config)
-        chaser_config(config.chaser)  # an unknown robot fails here, not in a worker
-        self.obs_dim, self.act_dim = (27, 12) if config.chaser == "laikago" else (5, 2)
+        self.obs_dim, self.act_dim = chaser_dims(config.chaser)  # an unknown robot fails here, not in a worker
         open_run_dir(self.run_dir, algo, config, resume)
         if resume:
             with open(self.run_dir / "checkpoint.pkl", "rb") as f:
@@ -126,7 +125,7 @@ class CMAESTrainer:
 
     def escapee_policy(self, params: np.ndarray, d_min: float, generation: int) -> MLPPolicy:
         meta = {"robot": "dotbot", "role": "escapee", "d_min": d_min, "generation": generation}
-        return MLPPolicy(3, 2, self.cfg.hidden, params, meta)
+        return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, self.cfg.hidden, params, meta)
 
     def _spec(self, adv: Adversary) -> Any:
         if adv.params is None:
@@ -142,11 +141,6 @@ class CMAESTrainer:
         }
 
     # --- env keywords --------------------------------------------------------------------------
-    def _env_kwargs(self, scenario: str, mode: str) -> dict[str, Any]:
-        c = self.cfg
-        return {"chaser": c.chaser, "scenario": scenario, "mode": mode, "max_steps": c.max_steps,
-                "d_min": c.d_min, "catch_bonus": c.catch_bonus, "pose_weight": c.pose_weight}  # fmt: skip
-
     def _chase_opponents(self, stage: Stage) -> list[Adversary]:
         s = self.state
         if stage.scenario != "learned":  # a still target: generation 1 and the hand-designed baselines
@@ -208,7 +202,7 @@ class CMAESTrainer:
             s.chaser_cma = CMAES(s.chaser_params, c.sigma0, c.chaser_popsize, int(s.rng.integers(2**31)), c.diagonal)
         opponents = self._chase_opponents(stage)
         pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]
-        env_kw = self._env_kwargs(stage.scenario, "chase")
+        env_kw = self.cfg.env_kwargs(stage.scenario, "chase")
         t_cma = time.perf_counter()
         candidates = s.chaser_cma.ask()
         ask_seconds = time.perf_counter() - t_cma
@@ -232,7 +226,7 @@ class CMAESTrainer:
 
     def _evaluate_mean(self, stage: Stage, opponents: list[Adversary]) -> dict[str, Any]:
         c = self.cfg
-        tasks = evaluation_tasks(self._env_kwargs(stage.scenario, "chase"), self.chaser_policy(),
+        tasks = evaluation_tasks(self.cfg.env_kwargs(stage.scenario, "chase"), self.chaser_policy(),
                                  [self._spec(a) for a in opponents], c.eval_episodes, EVAL_SEED,
                                  symmetry_weight=c.symmetry_weight)  # fmt: skip
         summary = summarize(self.executor.map(tasks))
@@ -242,14 +236,14 @@ class CMAESTrainer:
 
     def _escape_iteration(self, stage: Stage) -> dict[str, Any]:
         s, c = self.state, self.cfg
-        dim = MLPPolicy(3, 2, c.hidden).num_params
+        dim = MLPPolicy(DotBot.obs_dim, DotBot.action_dim, c.hidden).num_params
         if not s.escape_cmas:  # LearnToEscape: K escapees from random weights, each its own d_min
             low, high = c.escape_d_min_range
             for _ in range(c.escapees_per_generation):
                 x0 = s.rng.normal(0.0, c.sigma0, dim)
                 s.escape_cmas.append(CMAES(x0, c.sigma0, c.escapee_popsize, int(s.rng.integers(2**31)), c.diagonal))
                 s.escape_d_mins.append(float(high - (high - low) * s.rng.random()))
-        env_kw = self._env_kwargs(stage.scenario, "escape")
+        env_kw = self.cfg.env_kwargs(stage.scenario, "escape")
         chaser = self.chaser_policy()
         tasks, sizes = [], []
         for k, cma_k in enumerate(s.escape_cmas):

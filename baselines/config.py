@@ -76,6 +76,11 @@ class CMAESConfig(ConfigMixin):
     executor: str = _f("pool", "serial, pool or ray")
     workers: int = _f(2, "pool / Ray workers")
 
+    def env_kwargs(self, scenario: str, mode: str) -> dict[str, Any]:
+        """Keywords of the env every rollout of this run uses."""
+        return {"chaser": self.chaser, "scenario": scenario, "mode": mode, "max_steps": self.max_steps,
+                "d_min": self.d_min, "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight}  # fmt: skip
+
     def __post_init__(self) -> None:
         if len(self.chase_iterations) < self.generations:
             raise ValueError(

@@ -32,7 +32,7 @@ from chase_escape.env import CHASER, ESCAPEE, ChaseEscapeEnv
 from chase_escape.escapees import make_escapee
 from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
-from chase_escape.rollout import play
+from chase_escape.rollout import Transition, play
 
 from .base import open_run_dir
 from .config import ConfigMixin, _f
@@ -68,6 +68,11 @@ class MATD3Config(ConfigMixin):
     eval_every: int = _f(10, "evaluate the deterministic actors every this many episodes")
     checkpoint_seconds: float = _f(30.0, "checkpoint when this long has passed since the last one (and at the end)")
     eval_episodes: int = _f(5, "episodes per evaluation")
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keywords of the env this run trains and evaluates in."""
+        return {"chaser": self.chaser, "scenario": self.scenario, "max_steps": self.max_steps,
+                "action_repeat": self.action_repeat}  # fmt: skip
 
 
 MADDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
@@ -108,6 +113,19 @@ class ReplayBuffer:
             self.data[k][self.pos] = v
         self.pos = (self.pos + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+
+    def add_transition(self, t: Transition, first: bool) -> None:
+        """Store a ``play`` transition. Its next actions are filled by the following transition
+        (``first=False``); an episode's last one keeps its own actions as the next ones."""
+        if not first and self.size:
+            prev = (self.pos - 1) % self.capacity
+            for a in AGENTS:
+                self.data[f"next_act_{a}"][prev] = t.actions[a]
+        row = {"state": t.state, "next_state": t.next_state, "done": float(t.terminations[CHASER])}
+        for a in AGENTS:
+            row |= {f"obs_{a}": t.obs[a], f"next_obs_{a}": t.next_obs[a], f"act_{a}": t.actions[a],
+                    f"next_act_{a}": t.actions[a], f"rew_{a}": t.rewards[a]}  # fmt: skip
+        self.add(row)
 
     def sample(self, n: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
         idx = rng.integers(self.size, size=n)
@@ -207,7 +225,7 @@ class MATD3:
         return stats
 
 
-class _NoisyActor:
+class NoisyActor:
     """Behaviour policy for ``play``: the actor plus Gaussian noise, clipped to [-1, 1]."""
 
     def __init__(self, actor: nn.Module, noise: float, rng: np.random.Generator, random_actions: bool) -> None:
@@ -254,8 +272,7 @@ class MATD3Trainer:
     def __init__(self, algo: str, config: MATD3Config, run_dir: str | Path, resume: bool = False) -> None:
         self.algo, self.cfg, self.run_dir = algo, config, Path(run_dir)
         torch.set_num_threads(1)  # 2x64 networks: threads cost more than they give
-        self.env = ChaseEscapeEnv(chaser=config.chaser, scenario=config.scenario, max_steps=config.max_steps,
-                                  action_repeat=config.action_repeat)  # fmt: skip
+        self.env = ChaseEscapeEnv(**config.env_kwargs())
         open_run_dir(self.run_dir, algo, config, resume)
         if resume:
             with open(self.run_dir / "checkpoint.pkl", "rb") as f:
@@ -302,7 +319,7 @@ class MATD3Trainer:
         if ESCAPEE not in s.learner.nets:
             return make_escapee(self.cfg.escapee)
         actor = s.learner.nets[ESCAPEE].actor
-        fn = _NoisyActor(actor, self.cfg.exploration_noise if noisy else 0.0, s.rng, random_actions)
+        fn = NoisyActor(actor, self.cfg.exploration_noise if noisy else 0.0, s.rng, random_actions)
         return _TwistEscapee(fn, limits.max_speed, limits.max_turn_rate)
 
     # --- training ------------------------------------------------------------------------------
@@ -343,7 +360,7 @@ class MATD3Trainer:
         s, cfg = self.state, self.cfg
         t0 = time.perf_counter()
         warm = s.steps < cfg.learning_starts
-        chaser = _NoisyActor(s.learner.nets[CHASER].actor, cfg.exploration_noise, s.rng, warm)
+        chaser = NoisyActor(s.learner.nets[CHASER].actor, cfg.exploration_noise, s.rng, warm)
         escapee = self._escapee_for_play(noisy=True, random_actions=warm)
         seed = int(s.rng.integers(2**31))
         ret = {a: 0.0 for a in AGENTS}
@@ -351,17 +368,9 @@ class MATD3Trainer:
         debt = 0.0
         n = catches = 0
         for t in play(self.env, chaser, escapee, seed=seed, with_state=True):
-            row = {"state": t.state, "next_state": t.next_state, "done": float(t.terminations[CHASER])}
+            s.buffer.add_transition(t, first=n == 0)
             for a in AGENTS:
-                row[f"obs_{a}"], row[f"next_obs_{a}"] = t.obs[a], t.next_obs[a]
-                row[f"act_{a}"], row[f"rew_{a}"] = t.actions[a], t.rewards[a]
-                row[f"next_act_{a}"] = t.actions[a]  # overwritten by the next step's actions below
                 ret[a] += t.rewards[a]
-            if n and s.buffer.size:
-                prev = (s.buffer.pos - 1) % s.buffer.capacity
-                for a in AGENTS:
-                    s.buffer.data[f"next_act_{a}"][prev] = t.actions[a]
-            s.buffer.add(row)
             n += 1
             catches += t.infos[CHASER]["caught"]
             s.steps += 1
@@ -386,9 +395,7 @@ class MATD3Trainer:
     def evaluate(self, episodes: int, seed: int = 1_000_000) -> dict[str, float]:
         pols = self.policies()
         escapee = pols.get("escapee", self.cfg.escapee)
-        env_kw = {"chaser": self.cfg.chaser, "scenario": self.cfg.scenario, "max_steps": self.cfg.max_steps,
-                  "action_repeat": self.cfg.action_repeat}  # fmt: skip
-        summary = evaluate(env_kw, pols["chaser"], escapee, episodes, seed).summary
+        summary = evaluate(self.cfg.env_kwargs(), pols["chaser"], escapee, episodes, seed).summary
         return {
             "eval/chaser_return": summary["chaser_return_mean"],
             "eval/escapee_return": summary["escapee_return_mean"],

@@ -16,6 +16,7 @@ from chase_escape.evaluation import evaluate
 from chase_escape.executors import make_executor
 from chase_escape.metrics import format_summary
 
+from .config import CMAESConfig
 from .plots import learning_curve
 
 
@@ -27,23 +28,21 @@ def evaluate_run(run_dir: str | Path, episodes: int = 20, executor: Any = None, 
     """Evaluate a run's chaser against its training ensemble and its held-out adversaries."""
     run_dir = Path(run_dir)
     run = json.loads((run_dir / "run.json").read_text())
-    cfg = run["config"]
+    cfg = CMAESConfig.from_json(json.dumps(run["config"]))
     chaser = f"mlp:{run_dir / 'chaser.npz'}"
-    env_kw = {"chaser": cfg["chaser"], "max_steps": cfg["max_steps"], "d_min": cfg["d_min"],
-              "catch_bonus": cfg["catch_bonus"], "pose_weight": cfg["pose_weight"]}  # fmt: skip
     sets = {"ensemble": ["static", *run_escapees(run_dir, "ensemble")], "heldout": run_escapees(run_dir, "heldout")}
     results: dict[str, Any] = {}
     own = executor is None
-    executor = executor or make_executor(cfg["executor"], workers=cfg["workers"])
+    executor = executor or make_executor(cfg.executor, workers=cfg.workers)
     try:
         for name, escapees in sets.items():
             if escapees:
-                ev = evaluate({**env_kw, "scenario": "learned"}, chaser, escapees, episodes, seed, executor,
-                              symmetry_weight=cfg["symmetry_weight"])  # fmt: skip
+                ev = evaluate(cfg.env_kwargs("learned", "chase"), chaser, escapees, episodes, seed, executor,
+                              symmetry_weight=cfg.symmetry_weight)  # fmt: skip
                 results[name] = ev.summary
         baseline = run["algo"].removeprefix("cmaes-")
         if baseline in ("cone", "circular", "zigzag"):
-            ev = evaluate({**env_kw, "scenario": baseline}, chaser, None, episodes, seed, executor)
+            ev = evaluate(cfg.env_kwargs(baseline, "chase"), chaser, None, episodes, seed, executor)
             results[baseline] = ev.summary
     finally:
         if own:
@@ -75,8 +74,7 @@ def final_report(trainer: Any, episodes: int = 20, video: bool = True) -> str:
 def film(run_dir: Path, cfg: Any, seed: int = 0) -> Path:
     """``chaser.gif``: the trained chaser against a held-out adversary (or the static one)."""
     held = run_escapees(run_dir, "heldout")
-    env = parallel_env(chaser=cfg.chaser, scenario="learned", max_steps=cfg.max_steps, d_min=cfg.d_min,
-                       render_mode="rgb_array")  # fmt: skip
+    env = parallel_env(**cfg.env_kwargs("learned", "chase"), render_mode="rgb_array")
     try:
         return record_episode(env, f"mlp:{run_dir / 'chaser.npz'}", run_dir / "chaser.gif",
                               escapee=held[0] if held else "static", seed=seed, frame_every=20)  # fmt: skip
@@ -89,16 +87,13 @@ def actor_critic_report(trainer: Any, episodes: int = 20, video: bool = True) ->
     from .plots import actor_critic_curves
 
     run_dir, cfg, pols = trainer.run_dir, trainer.cfg, trainer.policies()
-    env_kw = {"chaser": cfg.chaser, "scenario": cfg.scenario, "max_steps": cfg.max_steps,
-              "action_repeat": cfg.action_repeat}  # fmt: skip
-    summary = evaluate(env_kw, pols["chaser"], pols.get("escapee", cfg.escapee), episodes, 0).summary
+    summary = evaluate(cfg.env_kwargs(), pols["chaser"], pols.get("escapee", cfg.escapee), episodes, 0).summary
     atomic_write_bytes(run_dir / "summary.json", json.dumps(summary, indent=1).encode())
     actor_critic_curves(trainer.state.log, run_dir / "learning_curve.png")
     lines = [f"run {run_dir} ({trainer.algo}, {cfg.chaser}): {trainer.state.steps:,} env steps in "
              f"{trainer.state.seconds / 60:.1f} min", format_summary(summary)]  # fmt: skip
     if video:
-        env = parallel_env(chaser=cfg.chaser, scenario=cfg.scenario, max_steps=cfg.max_steps,
-                           action_repeat=cfg.action_repeat, render_mode="rgb_array")  # fmt: skip
+        env = parallel_env(**cfg.env_kwargs(), render_mode="rgb_array")
         try:
             path = record_episode(env, pols["chaser"], run_dir / "chaser.gif", escapee=pols.get("escapee", cfg.escapee),
                                   seed=0, frame_every=2)  # fmt: skip
@@ -112,9 +107,7 @@ def actor_critic_report(trainer: Any, episodes: int = 20, video: bool = True) ->
 def sb3_report(trainer: Any, episodes: int = 20) -> str:
     """SB3 chasers: the exported policy evaluated against the training escapees."""
     cfg = trainer.cfg
-    env_kw = {"chaser": cfg.chaser, "scenario": cfg.scenario, "max_steps": cfg.max_steps,
-              "action_repeat": cfg.action_repeat}  # fmt: skip
-    summary = evaluate(env_kw, trainer.policies()["chaser"], list(cfg.escapees), episodes, 0).summary
+    summary = evaluate(cfg.env_kwargs(), trainer.policies()["chaser"], list(cfg.escapees), episodes, 0).summary
     atomic_write_bytes(trainer.run_dir / "summary.json", json.dumps(summary, indent=1).encode())
     return (
         f"run {trainer.run_dir} ({trainer.algo}, {cfg.chaser}): {trainer.steps:,} env steps\n{format_summary(summary)}"

@@ -49,10 +49,10 @@ class SB3Config(ConfigMixin):
     learning_rate: float = _f(3e-4, "Adam learning rate")
     eval_episodes: int = _f(5, "episodes per evaluation")
 
-
-def _env_kwargs(cfg: SB3Config) -> dict[str, Any]:
-    return {"chaser": cfg.chaser, "scenario": cfg.scenario, "max_steps": cfg.max_steps,
-            "action_repeat": cfg.action_repeat}  # fmt: skip
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keywords of the env (under ``ChaserEnv``) this run trains and evaluates in."""
+        return {"chaser": self.chaser, "scenario": self.scenario, "max_steps": self.max_steps,
+                "action_repeat": self.action_repeat}  # fmt: skip
 
 
 def export_chaser(model: Any, algo: str, metadata: dict[str, Any]) -> MLPPolicy:
@@ -75,7 +75,7 @@ class SB3Trainer:
         self.algo, self.cfg, self.run_dir = algo, config, Path(run_dir)
         torch.set_num_threads(1)
         escapees = list(config.escapees)
-        env_kwargs = {"escapee": escapees, **_env_kwargs(config)}
+        env_kwargs = {"escapee": escapees, **config.env_kwargs()}
         vec_cls = SubprocVecEnv if config.subprocess else DummyVecEnv
         self.venv = make_vec_env(ChaserEnv, n_envs=config.n_envs, seed=config.seed, env_kwargs=env_kwargs,
                                  vec_env_cls=vec_cls)  # fmt: skip
@@ -115,7 +115,7 @@ class SB3Trainer:
             chunk = min(cfg.chunk_steps, cfg.total_steps - self.steps)
             self.model.learn(total_timesteps=chunk, reset_num_timesteps=False)
             dt = time.perf_counter() - t0
-            summary = evaluate(_env_kwargs(cfg), self.policies()["chaser"], list(cfg.escapees), cfg.eval_episodes,
+            summary = evaluate(cfg.env_kwargs(), self.policies()["chaser"], list(cfg.escapees), cfg.eval_episodes,
                                1_000_000).summary  # fmt: skip
             row = {"total_steps": self.steps, "seconds": dt, "SPS": chunk / dt,
                    "eval/chaser_return": summary["chaser_return_mean"], "eval/catches": summary["mean_catches"],

@@ -10,7 +10,7 @@ import argparse
 import tempfile
 import time
 
-from baselines.matd3 import MATD3Trainer, config_for
+from baselines.matd3 import MATD3Trainer, NoisyActor, config_for
 from chase_escape.rollout import play
 
 
@@ -25,17 +25,11 @@ def main() -> None:
             cfg = config_for(algo, chaser=chaser, batch_size=1024, learning_starts=0, max_steps=args.steps)
             trainer = MATD3Trainer(algo, cfg, tempfile.mkdtemp(prefix="ce-marl-"))
             s = trainer.state
-            chaser_actor = __import__("baselines.matd3", fromlist=["_NoisyActor"])._NoisyActor(
-                s.learner.nets["chaser_0"].actor, cfg.exploration_noise, s.rng, False
-            )
+            chaser_actor = NoisyActor(s.learner.nets["chaser_0"].actor, cfg.exploration_noise, s.rng, False)
             t0 = time.perf_counter()
             n = 0
             for t in play(trainer.env, chaser_actor, trainer._escapee_for_play(noisy=True), seed=0, with_state=True):
-                row = {"state": t.state, "next_state": t.next_state, "done": 0.0}
-                for a in ("chaser_0", "escapee_0"):
-                    row |= {f"obs_{a}": t.obs[a], f"next_obs_{a}": t.next_obs[a], f"act_{a}": t.actions[a],
-                            f"next_act_{a}": t.actions[a], f"rew_{a}": t.rewards[a]}  # fmt: skip
-                s.buffer.add(row)
+                s.buffer.add_transition(t, first=n == 0)
                 n += 1
             sps = n / (time.perf_counter() - t0)
             t0 = time.perf_counter()

@@ -52,7 +52,7 @@ def _demo(args: argparse.Namespace) -> int:
 def _baselines():
     try:
         import baselines.base
-        import baselines.presets
+        import baselines.grid
         import baselines.report
     except ImportError as exc:
         raise SystemExit(f"chase-escape: training needs: pip install 'chase_escape[baselines]' ({exc})") from exc
@@ -84,8 +84,6 @@ def _train(args: argparse.Namespace) -> int:
 
 def _grid(args: argparse.Namespace) -> int:
     bl = _baselines()
-    from baselines.grid import grid_search
-
     from .executors import make_executor
 
     grid = {}
@@ -94,10 +92,9 @@ def _grid(args: argparse.Namespace) -> int:
         if not sep or not values:
             raise SystemExit(f"--grid: expected FIELD=V1,V2,..., got {item!r}")
         grid[key] = values.split(",")
-    del bl
     executor = make_executor(args.executor, workers=args.workers)
     try:
-        rows = grid_search(args.algo, grid, args.out, executor, base=args.set, preset=args.preset)
+        rows = bl.grid.grid_search(args.algo, grid, args.out, executor, base=args.set, preset=args.preset)
     finally:
         executor.close()
     print((Path(args.out) / "results.md").read_text())

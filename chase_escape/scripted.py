@@ -28,7 +28,7 @@ def pursuit(observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def stand(observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Laikago holds ``q_ref`` (action 0); the escapee idles."""
-    return {CHASER: np.zeros(observations[CHASER].shape[0] - 15), ESCAPEE: np.zeros(2)}
+    return {CHASER: stand_action(observations[CHASER]), ESCAPEE: np.zeros(2)}
 
 
 def stand_action(chaser_obs: np.ndarray) -> np.ndarray:

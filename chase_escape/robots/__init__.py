@@ -28,6 +28,12 @@ def chaser_config(chaser: str | ChaserConfig, **overrides: Any) -> ChaserConfig:
     return dataclasses.replace(chaser, **overrides) if overrides else chaser
 
 
+def chaser_dims(chaser: str | ChaserConfig) -> tuple[int, int]:
+    """``(observation size, action size)`` of a chaser, without building a world for it."""
+    robot = {LaikagoConfig: Laikago, UnicycleConfig: Unicycle}[type(chaser_config(chaser))]
+    return robot.own_obs_dim + 3, robot.action_dim
+
+
 __all__ = [
     "CHASERS",
     "ChaserConfig",
@@ -38,5 +44,6 @@ __all__ = [
     "Unicycle",
     "UnicycleConfig",
     "chaser_config",
+    "chaser_dims",
     "unicycle_step",
 ]
