@@ -72,6 +72,12 @@ def run_tasks(tasks: list[EpisodeTask]) -> list[Episode]:
     return [run_task(t) for t in tasks]
 
 
+def _chunks(tasks: list[EpisodeTask], n: int) -> list[list[EpisodeTask]]:
+    """At most ``n`` consecutive chunks of near-equal size (a few per worker balances the load)."""
+    size = max(1, -(-len(tasks) // n))
+    return [tasks[i : i + size] for i in range(0, len(tasks), size)]
+
+
 class Executor(Protocol):
     workers: int
 
@@ -127,9 +133,7 @@ class ProcessExecutor(SerialExecutor):
         return [] if pool is None else list(getattr(pool, "_processes", {}) or {})
 
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
-        tasks = list(tasks)
-        size = max(1, -(-len(tasks) // (self.workers * self.chunks_per_worker)))
-        chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
+        chunks = _chunks(list(tasks), self.workers * self.chunks_per_worker)
         return [ep for chunk in self.call(run_tasks, chunks) for ep in chunk]
 
     def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
@@ -216,9 +220,7 @@ class RayExecutor(SerialExecutor):
         self._pool = ActorPool(self._actors)
 
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
-        tasks = list(tasks)
-        size = max(1, -(-len(tasks) // (self.workers * 4)))
-        chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
+        chunks = _chunks(list(tasks), self.workers * 4)
         return [ep for chunk in self._pool.map(lambda a, c: a.run.remote(c), chunks) for ep in chunk]
 
     def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
