@@ -11,14 +11,22 @@ client each) across tasks.
   that dies (even by SIGKILL) breaks the pool; the pool is rebuilt and the unfinished tasks are
   re-run, up to ``max_restarts`` times.
 - ``RayExecutor(address=None, workers=2, temp_dir=...)``: ``address="auto"`` joins a running
-  cluster; otherwise a local Ray is started on demand with token auth disabled and its temp dir
-  inside ``temp_dir`` (linked from there to a short path when ``temp_dir`` is too long for Ray's
-  sockets) (extra ``ray``). Ray re-runs the tasks of a dead worker itself.
+  cluster; otherwise a local Ray is started on demand with its temp dir inside ``temp_dir``
+  (linked from there to a short path when ``temp_dir`` is too long for Ray's sockets) (extra
+  ``ray``). Ray re-runs the tasks of a dead worker itself.
+
+Ray's authentication mode (``RAY_AUTH_MODE``, token by default since Ray 2.60) is read once, when
+``ray`` is imported, and the driver and the cluster it starts must agree on it. So a local start
+sets ``RAY_AUTH_MODE=disabled`` (nothing written under ``~/.ray``) only when ``ray`` is not
+imported yet and the user set no mode; when ``ray`` was imported first, the local cluster simply
+runs in the driver's mode (with token mode, Ray creates ``~/.ray/auth_token``). Nothing here sets
+the mode after the import: that is what broke Ray 2.61 (``AuthenticationError``).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import warnings
 from collections import OrderedDict
@@ -190,11 +198,9 @@ class RayExecutor(SerialExecutor):
         temp_dir: str | Path | None = None,
         max_retries: int = 3,
     ) -> None:
-        try:
-            import ray
-            from ray.util import ActorPool
-        except ImportError as exc:
-            raise ImportError("RayExecutor needs Ray: pip install 'chase_escape[ray]'") from exc
+        ray = _import_ray(local=address is None)
+        from ray.util import ActorPool
+
         self.workers = int(workers)
         self._ray = ray
         self._started = False
@@ -202,14 +208,12 @@ class RayExecutor(SerialExecutor):
             if address is not None:
                 ray.init(address=address, log_to_driver=False)
             else:
-                os.environ.setdefault("RAY_AUTH_MODE", "disabled")
                 root = _ray_temp_dir(temp_dir)
                 ray.init(
                     num_cpus=self.workers,
                     include_dashboard=False,
                     log_to_driver=False,
                     _temp_dir=str(root.resolve()),
-                    runtime_env={"env_vars": {"RAY_AUTH_MODE": "disabled"}},
                     # Ray nices its workers to 15 by default; on a small machine they then lose the
                     # CPU to everything else (measured: ~10 % slower episodes).
                     _system_config={"worker_niceness": 0},
@@ -234,6 +238,19 @@ class RayExecutor(SerialExecutor):
         if self._started and self._ray.is_initialized():
             self._ray.shutdown()
         self._started = False
+
+
+def _import_ray(local: bool):
+    """Import Ray; before the first import for a local start, turn token auth off unless the user
+    chose a mode (Ray reads ``RAY_AUTH_MODE`` at import: later changes leave driver and cluster
+    in different modes)."""
+    if local and "ray" not in sys.modules:
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError("RayExecutor needs Ray: pip install 'chase_escape[ray]'") from exc
+    return ray
 
 
 # Ray puts AF_UNIX sockets ~60 characters below its temp dir, and such paths may not exceed 107 bytes.

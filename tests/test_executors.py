@@ -76,3 +76,46 @@ def test_killed_pool_worker_does_not_lose_the_evaluation(policy):
     ex.close()
     assert killed and ex.restarts >= 1
     assert got == expected
+
+
+_FRESH_MACHINE_SCRIPT = """
+import sys
+if sys.argv[1] == "ray-first":
+    import ray  # noqa: F401  (the driver's auth mode is fixed here, before chase_escape runs)
+import numpy as np
+from chase_escape import MLPPolicy, evaluate
+from chase_escape.executors import RayExecutor, SerialExecutor
+
+env = {"chaser": "unicycle", "scenario": "learned", "max_steps": 200}
+chaser = MLPPolicy.random(5, 2, np.random.default_rng(0), scale=0.5)
+serial = evaluate(env, chaser, ["flee", "circle"], episodes=4, executor=SerialExecutor())
+ex = RayExecutor(workers=2, temp_dir=sys.argv[2])
+try:
+    ray_ev = evaluate(env, chaser, ["flee", "circle"], episodes=4, executor=ex)
+finally:
+    ex.close()
+same = [e.returns for e in ray_ev.episodes] == [e.returns for e in serial.episodes]
+print("SAME" if same else "DIFFERENT")
+"""
+
+
+@pytest.mark.parametrize("order", ["chase-escape-first", "ray-first"])
+def test_ray_starts_on_a_fresh_machine(tmp_path, order):
+    """A user with a fresh HOME and no RAY_* variables gets a working local Ray, whether or not
+    their script imported ray first (Ray 2.61 fixes the auth mode at import)."""
+    import subprocess
+    import sys
+
+    home = tmp_path / "home"
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    env["HOME"] = str(home)
+    proc = subprocess.run(
+        [sys.executable, "-c", _FRESH_MACHINE_SCRIPT, order, str(tmp_path / "ray")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip().splitlines()[-1] == "SAME"
