@@ -34,12 +34,25 @@ class CMAES:
         popsize: candidates per iteration (paper: 256).
         seed: seeds the sampling generator.
         diagonal: diagonal covariance (separable CMA); ``False`` for full CMA.
+        mirrored: mirrored (antithetic) sampling, unconditional: candidates ``2k`` and ``2k + 1``
+            are ``mean + sigma z`` and ``mean - sigma z`` (pycma's ``CMA_mirrors``, method 0).
+        mean_lr: learning rate of the mean (pycma's ``CMA_cmean``; 1 is standard CMA-ES).
     """
 
-    def __init__(self, x0: np.ndarray, sigma0: float, popsize: int, seed: int, diagonal: bool = True) -> None:
+    def __init__(
+        self,
+        x0: np.ndarray,
+        sigma0: float,
+        popsize: int,
+        seed: int,
+        diagonal: bool = True,
+        mirrored: bool = False,
+        mean_lr: float = 1.0,
+    ) -> None:
         opts = {
             "popsize": int(popsize),
             "CMA_diagonal": bool(diagonal),
+            "CMA_cmean": float(mean_lr),
             "randn": _Randn(seed),
             "seed": math.nan,  # pycma's global seeding is off: the generator above is the seed
             "verbose": -9,
@@ -52,6 +65,8 @@ class CMAES:
             "tolstagnation": 10**9,
             "maxiter": math.inf,
         }
+        if mirrored:  # otherwise pycma's default (no mirrors from population 6 up) stays
+            opts.update(CMA_mirrors=int(popsize) // 2, CMA_mirrormethod=0)
         self.es = cma.CMAEvolutionStrategy(np.asarray(x0, dtype=np.float64), sigma0, opts)
         self._pending: list[np.ndarray] | None = None
 

@@ -3,13 +3,20 @@
 The parameters live in one flat float64 vector (what CMA-ES asks for and tells back); the output
 layer is tanh too, so actions land in the env's ``[-1, 1]`` boxes. A policy saves to a small
 ``.npz`` holding its weights and metadata (sizes, robot, role, d_min, scenario it was trained in).
+
+Optional observation normalisation (ARS, Mania et al. 2018, "V2"): the input is ``(s - mean) /
+std`` with statistics of every observation the trainer's rollouts visited
+(:class:`RunningMeanStd`); they are not parameters, they travel and save with the policy.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +30,8 @@ FORMAT_VERSION = 1
 class MLPPolicy:
     """``a = tanh(W3 tanh(W2 tanh(W1 s + b1) + b2) + b3)``.
 
-    ``output="clip"`` replaces the last tanh by a clip to [-1, 1] (how SB3's PPO acts).
+    ``output="clip"`` replaces the last tanh by a clip to [-1, 1] (how SB3's PPO acts). With
+    ``obs_mean`` / ``obs_std`` set, ``s`` is first replaced by ``(s - obs_mean) / obs_std``.
 
     Args:
         obs_dim: observation size (Laikago chaser 27, unicycle chaser 5, escapee 3).
@@ -32,6 +40,7 @@ class MLPPolicy:
         params: flat parameter vector; zeros (the standing pose for the Laikago) if omitted.
         metadata: free-form facts saved with the policy (robot, role, d_min, scenario, ...).
         output: ``"tanh"`` (the paper's network) or ``"clip"``.
+        obs_mean, obs_std: observation normalisation (both or neither), shape ``(obs_dim,)``.
     """
 
     def __init__(
@@ -42,6 +51,8 @@ class MLPPolicy:
         params: np.ndarray | None = None,
         metadata: dict[str, Any] | None = None,
         output: str = "tanh",
+        obs_mean: np.ndarray | None = None,
+        obs_std: np.ndarray | None = None,
     ) -> None:
         if output not in ("tanh", "clip"):
             raise ValueError(f"MLPPolicy output: expected 'tanh' or 'clip', got {output!r}")
@@ -52,6 +63,7 @@ class MLPPolicy:
         self.num_params = sum(n_in * n_out + n_out for n_in, n_out in self.shapes)
         self.metadata = dict(metadata or {})
         self.set_params(np.zeros(self.num_params) if params is None else params)
+        self.set_normalizer(obs_mean, obs_std)
 
     @classmethod
     def random(cls, obs_dim: int, act_dim: int, rng: np.random.Generator, scale: float = 0.1, **kw: Any):
@@ -92,9 +104,29 @@ class MLPPolicy:
             i += n_out
             self.layers.append((w, b))
 
+    def set_normalizer(self, mean: np.ndarray | None, std: np.ndarray | None) -> None:
+        """Normalise inputs as ``(s - mean) / std`` from now on; ``(None, None)`` switches it off."""
+        if (mean is None) != (std is None):
+            raise ValueError("MLPPolicy normalizer: expected both obs_mean and obs_std, or neither")
+        if mean is None:
+            self.obs_mean = self.obs_std = None
+            return
+        mean = np.array(mean, dtype=np.float64).ravel()
+        std = np.array(std, dtype=np.float64).ravel()
+        if mean.shape != (self.obs_dim,) or std.shape != (self.obs_dim,):
+            raise ValueError(
+                f"MLPPolicy normalizer: expected obs_mean and obs_std of shape ({self.obs_dim},), "
+                f"got {mean.shape} and {std.shape}"
+            )
+        if not (np.isfinite(mean).all() and np.isfinite(std).all() and (std > 0).all()):
+            raise ValueError("MLPPolicy normalizer: expected finite obs_mean and positive finite obs_std")
+        self.obs_mean, self.obs_std = mean, std
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Action(s) for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``."""
         x = np.asarray(obs, dtype=np.float64)
+        if self.obs_mean is not None:
+            x = (x - self.obs_mean) / self.obs_std
         for w, b in self.layers[:-1]:
             x = np.tanh(x @ w + b)
         w, b = self.layers[-1]
@@ -106,19 +138,23 @@ class MLPPolicy:
     def __getstate__(self) -> dict[str, Any]:
         # Only the flat vector travels (the layer views would pickle as copies, doubling the size).
         return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": self.hidden,
-                "params": self._flat, "metadata": self.metadata, "output": self.output}  # fmt: skip
+                "params": self._flat, "metadata": self.metadata, "output": self.output,
+                "obs_mean": self.obs_mean, "obs_std": self.obs_std}  # fmt: skip
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(state["obs_dim"], state["act_dim"], state["hidden"], state["params"], state["metadata"],
-                      state.get("output", "tanh"))  # fmt: skip
+                      state.get("output", "tanh"), state.get("obs_mean"), state.get("obs_std"))  # fmt: skip
 
     def save(self, path: str | Path, **metadata: Any) -> Path:
         """Write ``path`` (``.npz``) atomically, with ``metadata`` merged into the policy's own."""
         meta = {**self.metadata, **metadata}
         header = {"format": FORMAT_VERSION, "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                   "hidden": list(self.hidden), "output": self.output, "metadata": meta}  # fmt: skip
+        arrays = {"params": self._flat, "header": np.array(json.dumps(header))}
+        if self.obs_mean is not None:
+            arrays.update(obs_mean=self.obs_mean, obs_std=self.obs_std)
         buf = io.BytesIO()
-        np.savez(buf, params=self._flat, header=np.array(json.dumps(header)))
+        np.savez(buf, **arrays)
         path = Path(path)
         atomic_write_bytes(path, buf.getvalue())
         return path
@@ -127,11 +163,20 @@ class MLPPolicy:
     def load(cls, path: str | Path, **expect: Any) -> MLPPolicy:
         """Load a saved policy; each ``expect`` keyword (``obs_dim``, ``act_dim``, ``robot``, ``role``)
         must match what was saved, else ``ValueError`` saying what was expected and found."""
-        with np.load(Path(path), allow_pickle=False) as data:
-            header = json.loads(str(data["header"]))
-            params = data["params"]
-        policy = cls(header["obs_dim"], header["act_dim"], header["hidden"], params, header["metadata"],
-                     header.get("output", "tanh"))  # fmt: skip
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                header = json.loads(str(data["header"]))
+                params = data["params"]
+                norm = (data["obs_mean"], data["obs_std"]) if "obs_mean" in data else (None, None)
+            policy = cls(header["obs_dim"], header["act_dim"], header["hidden"], params, header["metadata"],
+                         header.get("output", "tanh"), *norm)  # fmt: skip
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{path}: no such policy file") from None
+        except Exception as exc:  # noqa: BLE001 - a damaged or foreign file, whatever numpy raises
+            raise ValueError(
+                f"{path}: not a policy saved by chase_escape ({type(exc).__name__}); expected an .npz "
+                "written by MLPPolicy.save"
+            ) from None
         found = {"obs_dim": policy.obs_dim, "act_dim": policy.act_dim, **policy.metadata}
         for key, want in expect.items():
             if want is not None and found.get(key) != want:
@@ -143,4 +188,181 @@ class MLPPolicy:
         return policy
 
     def __repr__(self) -> str:
-        return f"MLPPolicy({self.obs_dim} -> {self.hidden} -> {self.act_dim}, {self.num_params} params)"
+        norm = ", normalised" if self.obs_mean is not None else ""
+        return f"MLPPolicy({self.obs_dim} -> {self.hidden} -> {self.act_dim}, {self.num_params} params{norm})"
+
+
+class RunningMeanStd:
+    """Mean and variance of every observation seen, merged batch by batch (Chan et al.'s parallel
+    update), for ARS-style normalisation. ``std`` is 1 where the variance is below ``1e-8``
+    (a constant input, e.g. the target's fixed height), as in ARS."""
+
+    def __init__(self, dim: int) -> None:
+        self.count = 0
+        self.mean = np.zeros(dim)
+        self.m2 = np.zeros(dim)  # sum of squared deviations from the mean
+
+    def update(self, count: int, total: np.ndarray, total_sq: np.ndarray) -> None:
+        """Merge a batch given as its size, sum and sum of squares."""
+        if count <= 0:
+            return
+        b_mean = total / count
+        b_m2 = np.maximum(total_sq - count * b_mean * b_mean, 0.0)
+        n = self.count + count
+        delta = b_mean - self.mean
+        self.mean = self.mean + delta * (count / n)
+        self.m2 = self.m2 + b_m2 + delta * delta * (self.count * count / n)
+        self.count = n
+
+    @property
+    def var(self) -> np.ndarray:
+        return self.m2 / self.count if self.count > 1 else np.ones_like(self.mean)
+
+    @property
+    def std(self) -> np.ndarray:
+        var = self.var
+        return np.where(var < 1e-8, 1.0, np.sqrt(np.maximum(var, 1e-8)))
+
+
+@dataclass(frozen=True)
+class TrotGenerator:
+    """The periodic trajectory generator of :class:`GaitPolicy` (PMTG's TG), a trot in the
+    Laikago's normalised action units (``q_des = q_ref + 0.5 a``).
+
+    At phase ``phi`` leg ``l`` (FR, FL, RR, RL) is at ``phi_l = phi + phase_offsets[l]``; its
+    abduction is 0, its upper leg ``s * swing * cos(phi_l)`` and its knee
+    ``-s * lift * max(0, sin(phi_l))`` (the foot lifts in the half-cycle the leg swings
+    forward), with ``s`` the amplitude the policy sets. Diagonal legs in phase make the trot. With
+    no modulation and no residual the Laikago trots forward at about 0.4 m/s without falling
+    (measured: 6 s, 3 seeds, PD 180 / 8).
+    """
+
+    frequency: float = 2.0  # Hz at zero modulation
+    frequency_range: float = 0.5  # f = frequency * (1 + frequency_range * m_f), m_f in (-1, 1)
+    swing: float = 0.3
+    lift: float = 0.6
+    phase_offsets: tuple[float, ...] = (0.0, math.pi, math.pi, 0.0)
+
+    def action(self, phase: float, amplitude: float = 1.0) -> np.ndarray:
+        """The 12-D generator action at ``phase`` (rad) and amplitude scale ``amplitude``."""
+        phases = phase + np.asarray(self.phase_offsets)
+        a = np.zeros(12)
+        a[1::3] = amplitude * self.swing * np.cos(phases)
+        a[2::3] = -amplitude * self.lift * np.maximum(0.0, np.sin(phases))
+        return a
+
+    def frequency_at(self, modulation: float) -> float:
+        return self.frequency * (1.0 + self.frequency_range * modulation)
+
+
+class GaitPolicy:
+    """A policy modulating a trajectory generator (PMTG, Iscen, Tan et al. 2018), beside the MLP.
+
+    The MLP sees the observation and the generator's phase ``(sin phi, cos phi)`` and outputs a
+    residual ``r`` (12) and two modulations ``m_f, m_a``; the action is
+    ``clip(TG(phi, 1 + m_a) + residual_scale * r, -1, 1)``, then the phase advances by
+    ``2 pi f(m_f) control_dt``. All-zero parameters give the generator's plain trot, a walking
+    start for CMA-ES instead of a standing one. ``control_dt`` must be the env's step
+    (``0.002 * action_repeat``). The phase is episode state: :meth:`reset` starts it at 0 (the
+    rollout API calls it), so the symmetry term of Eq. 1, which queries the policy twice per
+    step, is not available with this policy.
+
+    Its parameters, normaliser and save / load are those of the inner MLP (``obs_dim + 2`` inputs,
+    ``act_dim + 2`` outputs); :func:`load_policy` brings back either kind.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int = 12,
+        hidden: Sequence[int] = (64, 64),
+        params: np.ndarray | None = None,
+        metadata: dict[str, Any] | None = None,
+        control_dt: float = 0.002,
+        generator: TrotGenerator = TrotGenerator(),
+        residual_scale: float = 0.5,
+        obs_mean: np.ndarray | None = None,
+        obs_std: np.ndarray | None = None,
+    ) -> None:
+        if act_dim != 12:
+            raise ValueError(f"GaitPolicy: the trot generator drives the Laikago's 12 joints, got act_dim={act_dim}")
+        if not (math.isfinite(control_dt) and control_dt > 0):
+            raise ValueError(f"GaitPolicy: expected a positive control_dt (s), got {control_dt!r}")
+        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
+        self.control_dt, self.generator, self.residual_scale = float(control_dt), generator, float(residual_scale)
+        self.mlp = MLPPolicy(self.obs_dim + 2, self.act_dim + 2, hidden, params, metadata)
+        self.set_normalizer(obs_mean, obs_std)
+        self.phase = 0.0
+
+    hidden = property(lambda self: self.mlp.hidden)
+    num_params = property(lambda self: self.mlp.num_params)
+    metadata = property(lambda self: self.mlp.metadata)
+
+    def get_params(self) -> np.ndarray:
+        return self.mlp.get_params()
+
+    def set_params(self, params: np.ndarray) -> None:
+        self.mlp.set_params(params)
+
+    def set_normalizer(self, mean: np.ndarray | None, std: np.ndarray | None) -> None:
+        """Normalise the observation part of the MLP's input (the phase features pass unchanged)."""
+        if mean is None or std is None:
+            self.mlp.set_normalizer(mean, std)  # both None, or the MLP's error for one of them
+        else:
+            self.mlp.set_normalizer(np.append(mean, (0.0, 0.0)), np.append(std, (1.0, 1.0)))
+
+    @property
+    def obs_mean(self) -> np.ndarray | None:
+        return None if self.mlp.obs_mean is None else self.mlp.obs_mean[:-2]
+
+    @property
+    def obs_std(self) -> np.ndarray | None:
+        return None if self.mlp.obs_std is None else self.mlp.obs_std[:-2]
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        self.phase = 0.0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The action for one observation; advances the phase by one control step."""
+        x = np.asarray(obs, dtype=np.float64)
+        out = self.mlp.act(np.concatenate((x, (math.sin(self.phase), math.cos(self.phase)))))
+        tg = self.generator
+        action = tg.action(self.phase, 1.0 + out[13]) + self.residual_scale * out[:12]
+        self.phase = (self.phase + 2.0 * math.pi * tg.frequency_at(out[12]) * self.control_dt) % (2.0 * math.pi)
+        return np.minimum(np.maximum(action, -1.0, out=action), 1.0, out=action)
+
+    __call__ = act
+
+    def save(self, path: str | Path, **metadata: Any) -> Path:
+        gait = {"control_dt": self.control_dt, "residual_scale": self.residual_scale,
+                "generator": dataclasses.asdict(self.generator)}  # fmt: skip
+        return self.mlp.save(path, policy="gait", gait=gait, **metadata)
+
+    @classmethod
+    def from_mlp(cls, mlp: MLPPolicy) -> GaitPolicy:
+        """The gait policy whose inner MLP (as saved, with ``metadata['gait']``) is ``mlp``."""
+        gait = mlp.metadata["gait"]
+        gen = dict(gait["generator"])
+        gen["phase_offsets"] = tuple(gen["phase_offsets"])
+        policy = cls(mlp.obs_dim - 2, mlp.act_dim - 2, mlp.hidden, mlp.get_params(), mlp.metadata,
+                     gait["control_dt"], TrotGenerator(**gen), gait["residual_scale"])  # fmt: skip
+        policy.mlp.set_normalizer(mlp.obs_mean, mlp.obs_std)
+        return policy
+
+    def __repr__(self) -> str:
+        return f"GaitPolicy(trot TG + {self.mlp!r}, control_dt={self.control_dt})"
+
+
+def load_policy(path: str | Path, **expect: Any) -> MLPPolicy | GaitPolicy:
+    """Load a saved :class:`MLPPolicy` or :class:`GaitPolicy`; ``expect`` as in :meth:`MLPPolicy.load`
+    (``obs_dim`` / ``act_dim`` are those of the policy, not of a gait policy's inner MLP)."""
+    dims = {k: expect.pop(k) for k in ("obs_dim", "act_dim") if k in expect}
+    mlp = MLPPolicy.load(path, **expect)
+    policy = GaitPolicy.from_mlp(mlp) if mlp.metadata.get("policy") == "gait" else mlp
+    for key, want in dims.items():
+        if want is not None and getattr(policy, key) != want:
+            raise ValueError(
+                f"{path}: expected a policy with {key}={want!r}, found {key}={getattr(policy, key)!r} "
+                f"(saved for robot={policy.metadata.get('robot')!r}, role={policy.metadata.get('role')!r})"
+            )
+    return policy

@@ -8,6 +8,10 @@ Chaser, Eq. 1::
       - w3 ||pi_p(s_t) - Psi_a(pi_p(Psi_s(s_t)))||   symmetry (needs the policy: applied by the
                                                   rollout API, not by the env)
 
+Not in the paper, off by default (``fall_penalty=0``): ``- w_fall [the chaser falls at t]``, once
+per episode, for the learning-speed presets (``docs/training.md``): without it a fall costs
+nothing once no further catch is possible, and CMA-ES settles on lunging at the first target.
+
 Escapee: ``r = d_t - d_{t-1}``. Distances are horizontal, base to dot-bot.
 """
 
@@ -24,14 +28,20 @@ def chaser_reward(
     pose_deviation: float,
     catch_bonus: float,
     pose_weight: float,
+    fell: bool = False,
+    fall_penalty: float = 0.0,
 ) -> tuple[float, dict[str, float]]:
-    """Eq. 1 without the symmetry term: ``(total, {"reward_progress", "reward_catch", "reward_pose"})``."""
+    """Eq. 1 without the symmetry term, plus the optional fall term (``fell``: the chaser falls at
+    this step for the first time): ``(total, {"reward_progress", "reward_catch", "reward_pose",
+    "reward_fall"})``."""
     terms = {
         "reward_progress": math.exp(-abs(heading_error)) * (d_prev - d),
         "reward_catch": catch_bonus if caught else 0.0,
         "reward_pose": -pose_weight * pose_deviation,
+        "reward_fall": -fall_penalty if fell else 0.0,
     }
-    return terms["reward_progress"] + terms["reward_catch"] + terms["reward_pose"], terms
+    total = terms["reward_progress"] + terms["reward_catch"] + terms["reward_pose"] + terms["reward_fall"]
+    return total, terms
 
 
 def escapee_reward(d_prev: float, d: float) -> tuple[float, dict[str, float]]:

@@ -25,3 +25,16 @@ def test_readme_python_blocks_run(tmp_path):
     cmd = [sys.executable, str(script)]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
+
+
+def test_every_committed_policy_is_in_the_manifest():
+    import json
+
+    results = ROOT / "docs" / "results"
+    manifest = json.loads((results / "manifest.json").read_text())["policies"]
+    listed = {e["path"] for e in manifest}
+    on_disk = {str(p.relative_to(ROOT)) for p in results.rglob("*.npz")}
+    assert on_disk == listed, f"unlisted: {sorted(on_disk - listed)}; missing: {sorted(listed - on_disk)}"
+    keys = {"name", "path", "robot", "trainer", "preset", "command", "env_steps", "wall_clock_s", "machine"}
+    for entry in manifest:
+        assert keys <= set(entry), f"{entry['path']}: missing {sorted(keys - set(entry))}"

@@ -97,3 +97,24 @@ def test_pursuit_catches_static_targets(make_env):
         total += rew["chaser_0"]
     assert info["chaser_0"]["catches"] >= 2
     assert total > info["chaser_0"]["catches"] * 1.0  # bonuses plus positive progress
+
+
+def test_fall_penalty_is_paid_once_at_the_first_fall(make_env):
+    import pybullet as pb
+
+    env = make_env(chaser="laikago", scenario="cone", mode="escape", max_steps=300, fall_penalty=2.5)
+    env.reset(seed=0)
+    robot = env.chaser
+    pb.resetBasePositionAndOrientation(robot.body, (0, 0, 0.3), pb.getQuaternionFromEuler((1.6, 0, 0)),
+                                       physicsClientId=robot.cid)  # fmt: skip
+    paid = []
+    while env.agents:
+        _, rewards, _, _, infos = env.step({"chaser_0": np.zeros(12), "escapee_0": np.zeros(2)})
+        term = infos["chaser_0"]["reward_fall"]
+        if infos["chaser_0"]["fell"]:
+            paid.append(term)
+        else:
+            assert term == 0.0
+        parts = ("reward_progress", "reward_catch", "reward_pose", "reward_fall")
+        assert rewards["chaser_0"] == pytest.approx(sum(infos["chaser_0"][k] for k in parts))
+    assert len(paid) > 10 and paid[0] == -2.5 and all(t == 0.0 for t in paid[1:])  # escape mode runs on

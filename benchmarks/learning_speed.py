@@ -1,0 +1,233 @@
+"""How fast the Laikago learns to run, turn and catch: LearnToChase (Algorithm 1, generation 1)
+for several trainer configurations side by side, the same seeds and the same wall-clock budget.
+
+Each configuration trains against the static zigzag targets of generation 1 for
+``--budget-minutes`` of training wall-clock (evaluations not counted) and, every
+``--eval-minutes``, the CMA mean is tested on seeds the training never draws:
+
+- M1: 6 s (3000 simulation steps) without a fall on 10 of 10 static-zigzag seeds, reaching at
+  least the first target in each (a robot that stands still never falls: the bare rule is met by
+  the zero policy, so M1 asks for locomotion too);
+- M2: at least 4 catches in 6 s with no fall on 10 of 10 static-zigzag seeds;
+- M3 (turning): catch and fall rates on 20 sine-curve episodes (the paper's test: a target
+  moving at 2 m/s along a random sine curve; the episode ends at a catch, fall or escape).
+
+It prints one table (milestone times in training minutes and env steps, the last and best
+sine rates), writes ``learning_speed.json`` and ``learning_speed.png`` (zigzag catches and sine
+catch rate against wall-clock) under ``--out``. A configuration is a name and ``FIELD=VALUE``
+overrides of the preset (``--preset``, default ``small``); ``max_steps`` counts policy steps,
+so with ``action_repeat=4`` a 6-s episode is ``max_steps=750``. ``--from A.json B.json`` prints
+one table and plot of earlier runs without training::
+
+    python benchmarks/learning_speed.py --budget-minutes 10 \\
+        --config paper-net \\
+        --config gait policy=gait action_repeat=4 max_steps=750 \\
+        --seeds 0 1 --out runs/learning_speed
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.adversarial import CMAESTrainer
+from baselines.presets import preset
+from chase_escape.evaluation import evaluation_tasks
+from chase_escape.metrics import summarize
+from chase_escape.world import SIM_TIMESTEP
+
+ZIGZAG_SEED = 7_000_000  # evaluation seeds; training draws its seeds from the run's generator
+SINE_SEED = 8_000_000
+EPISODE_SIM_STEPS = 3000  # 6 s
+
+
+def milestone_eval(trainer: CMAESTrainer, zigzag_episodes: int, sine_episodes: int) -> dict[str, Any]:
+    """M1 / M2 on static-zigzag seeds and the M3 rates on sine curves, for the CMA mean."""
+    cfg = trainer.cfg
+    chaser = trainer.chaser_policy()
+    zig_kw = dict(cfg.env_kwargs("static_zigzag", "chase"), max_steps=EPISODE_SIM_STEPS // cfg.action_repeat)
+    sine_kw = dict(cfg.env_kwargs("sine", "chase"), max_steps=10_000 // cfg.action_repeat)
+    zig = trainer.executor.map(evaluation_tasks(zig_kw, chaser, None, zigzag_episodes, ZIGZAG_SEED))
+    sine = trainer.executor.map(evaluation_tasks(sine_kw, chaser, None, sine_episodes, SINE_SEED))
+    no_fall = [e.fall_step is None for e in zig]
+    sine_summary = summarize(sine)
+    return {
+        "zigzag_catches": float(np.mean([e.catches for e in zig])),
+        "zigzag_min_catches": int(min(e.catches for e in zig)),
+        "zigzag_fall_rate": 100.0 * (1.0 - float(np.mean(no_fall))),
+        "sine_catch_rate": sine_summary["catch_rate"],
+        "sine_fall_rate": sine_summary["fall_rate"],
+        "sine_speed": sine_summary["mean_speed"],
+    }
+
+
+def run_config(name: str, overrides: list[str], args: argparse.Namespace, seed: int) -> dict[str, Any]:
+    cfg = preset(args.preset).override(overrides)
+    cfg = dataclasses.replace(cfg, seed=seed, generations=1, chase_iterations=(10**9,), eval_every=10**9,
+                              workers=args.workers)  # fmt: skip
+    run_dir = Path(args.out) / f"{name}_seed{seed}"
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    trainer = CMAESTrainer("cmaes-adversarial", cfg, run_dir)
+    budget = 60.0 * args.budget_minutes
+    points: list[dict[str, Any]] = []
+    next_eval = 0.0
+
+    def evaluate_now() -> None:
+        t0 = time.perf_counter()
+        point = milestone_eval(trainer, args.zigzag_episodes, args.sine_episodes)
+        s = trainer.state
+        point.update(minutes=s.seconds / 60.0, steps=s.steps, iteration=s.iteration,
+                     eval_seconds=time.perf_counter() - t0)  # fmt: skip
+        points.append(point)
+        print(f"  {name} seed {seed}: {point['minutes']:5.1f} min it {s.iteration:4d}  "
+              f"zigzag {point['zigzag_catches']:.1f} catches, {point['zigzag_fall_rate']:.0f} % fell  "
+              f"sine {point['sine_catch_rate']:.0f} % caught, {point['sine_fall_rate']:.0f} % fell",
+              flush=True)  # fmt: skip
+
+    def callback(row: dict[str, Any]) -> bool:
+        nonlocal next_eval
+        if trainer.state.seconds >= next_eval:
+            evaluate_now()
+            next_eval = trainer.state.seconds + 60.0 * args.eval_minutes
+        return trainer.state.seconds < budget
+
+    try:
+        evaluate_now()  # the zero policy: the starting point
+        next_eval = 60.0 * args.eval_minutes
+        trainer.train(callback=callback)
+        if points[-1]["iteration"] != trainer.state.iteration:
+            evaluate_now()
+    finally:
+        trainer.close()
+    return {"name": name, "seed": seed, "overrides": overrides, "config": dataclasses.asdict(cfg),
+            "points": points, **_milestones(points)}  # fmt: skip
+
+
+def reached(point: dict[str, Any], milestone: str) -> bool:
+    """M1 / M2 from an evaluation point: no fall on any seed, and at least 1 / 4 catches on each."""
+    need = {"m1": 1, "m2": 4}[milestone]
+    return point["zigzag_fall_rate"] == 0 and point["zigzag_min_catches"] >= need
+
+
+def _milestones(points: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for m in ("m1", "m2"):
+        hit = next((p for p in points if reached(p, m)), None)
+        out[f"{m}_minutes"] = None if hit is None else hit["minutes"]
+        out[f"{m}_steps"] = None if hit is None else hit["steps"]
+    last = points[-1]
+    out.update(final_zigzag_catches=last["zigzag_catches"], final_zigzag_fall_rate=last["zigzag_fall_rate"],
+               final_sine_catch_rate=last["sine_catch_rate"], final_sine_fall_rate=last["sine_fall_rate"],
+               best_sine_catch_rate=max(p["sine_catch_rate"] for p in points),
+               minutes=last["minutes"], steps=last["steps"], iterations=last["iteration"])  # fmt: skip
+    return out
+
+
+def table(results: list[dict[str, Any]]) -> str:
+    def when(r: dict[str, Any], m: str) -> str:
+        t = r[f"{m}_minutes"]
+        return "-" if t is None else f"{t:.1f} min / {r[f'{m}_steps'] / 1e6:.1f} M"
+
+    head = ("| config | seed | M1 (no fall, >= 1 catch) | M2 (no fall, >= 4 catches) | zigzag catches | zigzag fell % "
+            "| sine catch % | sine fell % | best sine catch % | iterations | M steps |")  # fmt: skip
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in results:
+        lines.append(f"| {r['name']} | {r['seed']} | {when(r, 'm1')} | {when(r, 'm2')} "
+                     f"| {r['final_zigzag_catches']:.1f} | {r['final_zigzag_fall_rate']:.0f} "
+                     f"| {r['final_sine_catch_rate']:.0f} | {r['final_sine_fall_rate']:.0f} "
+                     f"| {r['best_sine_catch_rate']:.0f} | {r['iterations']} | {r['steps'] / 1e6:.1f} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def plot(results: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    names = sorted({r["name"] for r in results}, key=[r["name"] for r in results].index)
+    colours = dict(zip(names, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 3))
+    for r in results:
+        t = [p["minutes"] for p in r["points"]]
+        label = f"{r['name']} (seed {r['seed']})"
+        ax1.plot(t, [p["zigzag_catches"] for p in r["points"]], color=colours[r["name"]], label=label,
+                 linestyle="-" if r["seed"] == results[0]["seed"] else "--")  # fmt: skip
+        ax2.plot(t, [p["sine_catch_rate"] for p in r["points"]], color=colours[r["name"]], label=label,
+                 linestyle="-" if r["seed"] == results[0]["seed"] else "--")  # fmt: skip
+        for m, marker in (("m1", "s"), ("m2", "*")):
+            if r[f"{m}_minutes"] is not None:
+                hit = next(p for p in r["points"] if reached(p, m))
+                ax1.plot(hit["minutes"], hit["zigzag_catches"], marker, color=colours[r["name"]], markersize=10,
+                         markeredgecolor="black")  # fmt: skip
+    ax1.axhline(4, color="grey", linewidth=0.8)
+    ax1.set(xlabel="training wall-clock (min, 2 cores)", ylabel="static-zigzag catches in 6 s (mean of 10)",
+            title="M1 (square) and M2 (star) on held-out seeds")  # fmt: skip
+    ax2.set(xlabel="training wall-clock (min, 2 cores)", ylabel="sine-curve catch rate (%)",
+            title="M3: turning (20 sine curves)")  # fmt: skip
+    ax2.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", nargs="+", action="append", metavar=("NAME", "FIELD=VALUE"),
+                        help="a configuration: a name, then overrides of the preset (repeatable)")  # fmt: skip
+    parser.add_argument("--preset", default="small")
+    parser.add_argument("--budget-minutes", type=float, default=10.0, help="training wall-clock per run")
+    parser.add_argument("--eval-minutes", type=float, default=1.0, help="training minutes between evaluations")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--zigzag-episodes", type=int, default=10)
+    parser.add_argument("--sine-episodes", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="runs/learning_speed")
+    parser.add_argument("--from", dest="saved", nargs="+", metavar="JSON",
+                        help="train nothing: one table and plot of these saved learning_speed.json files")  # fmt: skip
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.saved:
+        results = [
+            dict(r, **_milestones(r["points"])) for f in args.saved for r in json.loads(Path(f).read_text())["results"]
+        ]
+        plot(results, out / "learning_speed.png")
+        print(table(results))
+        return
+    configs = args.config or [["preset"]]
+    results = []
+    t0 = time.perf_counter()
+    for seed in args.seeds:
+        for name, *overrides in configs:
+            results.append(run_config(name, overrides, args, seed))
+            summary = {"preset": args.preset, "budget_minutes": args.budget_minutes, "workers": args.workers,
+                       "sim_timestep": SIM_TIMESTEP, "wall_minutes": (time.perf_counter() - t0) / 60,
+                       "results": results}  # fmt: skip
+            (out / "learning_speed.json").write_text(json.dumps(summary, indent=1, default=_json))
+            plot(results, out / "learning_speed.png")
+    print(f"\nLearnToChase (generation 1), preset {args.preset}, {args.budget_minutes:g} training minutes per run, "
+          f"{args.workers} workers; milestones as training minutes / env steps")  # fmt: skip
+    print(table(results))
+    print(f"\n{out / 'learning_speed.json'}, {out / 'learning_speed.png'}")
+
+
+def _json(x: Any) -> Any:
+    if isinstance(x, (np.integer, np.floating)):
+        return x.item()
+    if isinstance(x, float) and math.isnan(x):
+        return None
+    raise TypeError(type(x))
+
+
+if __name__ == "__main__":
+    main()

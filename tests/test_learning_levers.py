@@ -1,0 +1,191 @@
+"""The learning-speed options, each exactly: observation normalisation, mirrored sampling, the CMA
+mean's learning rate, action repeat, the gait prior (PMTG), and exact resume with all of them."""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+from baselines.base import make_algorithm
+from baselines.cmaes import CMAES
+from baselines.config import CMAESConfig
+from baselines.presets import preset
+from chase_escape import MLPPolicy, rollout
+from chase_escape.env import CHASER, ESCAPEE
+from chase_escape.policies import GaitPolicy, RunningMeanStd, TrotGenerator, load_policy
+from chase_escape.rollout import play
+
+
+# --- observation normalisation ------------------------------------------------------------------
+def test_running_mean_std_merges_batches_exactly():
+    rng = np.random.default_rng(0)
+    batches = [rng.normal(3.0, 2.0, (n, 4)) for n in (1, 7, 50, 3)]
+    for b in batches:
+        b[:, 3] = 5.0  # a constant input keeps std 1, as in ARS
+    rms = RunningMeanStd(4)
+    for b in batches:
+        rms.update(len(b), b.sum(axis=0), (b * b).sum(axis=0))
+    every = np.concatenate(batches)
+    assert rms.count == len(every)
+    np.testing.assert_allclose(rms.mean, every.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(rms.var[:3], every.var(axis=0)[:3], rtol=1e-9)
+    np.testing.assert_allclose(rms.std[:3], every.std(axis=0)[:3], rtol=1e-9)
+    assert rms.std[3] == 1.0
+
+
+def test_normalised_policy_acts_on_standardised_inputs_and_saves_its_statistics(tmp_path):
+    rng = np.random.default_rng(1)
+    plain = MLPPolicy.random(5, 2, rng, scale=0.5)
+    mean, std = rng.normal(size=5), rng.uniform(0.5, 2.0, 5)
+    normed = MLPPolicy(5, 2, params=plain.get_params(), obs_mean=mean, obs_std=std)
+    obs = rng.normal(size=(6, 5))
+    np.testing.assert_array_equal(normed.act(obs), plain.act((obs - mean) / std))
+    loaded = MLPPolicy.load(normed.save(tmp_path / "p.npz"))
+    np.testing.assert_array_equal(loaded.act(obs), normed.act(obs))
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(normed)).act(obs), normed.act(obs))
+    with pytest.raises(ValueError, match="shape"):
+        normed.set_normalizer(np.zeros(3), np.ones(3))
+    with pytest.raises(ValueError, match="positive"):
+        normed.set_normalizer(np.zeros(5), np.zeros(5))
+
+
+def test_rollout_sums_the_observations_the_chaser_acted_on(make_env):
+    env = make_env(chaser="unicycle", scenario="cone", max_steps=40)
+    chaser = MLPPolicy.random(5, 2, np.random.default_rng(2), scale=0.5)
+    seen = [tr.obs[CHASER].astype(np.float64) for tr in play(env, chaser, None, seed=4)]
+    count, total, total_sq = rollout(env, chaser, None, seed=4, obs_stats=True).obs_stats
+    assert count == len(seen) == 40
+    np.testing.assert_allclose(total, np.sum(seen, axis=0), rtol=1e-12)
+    np.testing.assert_allclose(total_sq, np.sum(np.square(seen), axis=0), rtol=1e-12)
+    assert rollout(env, chaser, None, seed=4).obs_stats is None
+
+
+# --- CMA-ES options -----------------------------------------------------------------------------
+def test_mirrored_sampling_draws_antithetic_pairs_every_iteration():
+    es = CMAES(np.full(6, 0.3), 0.2, 8, seed=0, mirrored=True)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        mean = es.mean
+        x = es.ask()
+        np.testing.assert_allclose(x[0::2] + x[1::2], np.tile(2 * mean, (4, 1)), atol=1e-12)
+        es.tell(rng.normal(size=8))
+    plain = CMAES(np.zeros(6), 0.2, 8, seed=0).ask()
+    assert not np.allclose(plain[0::2] + plain[1::2], 0.0)
+
+
+def test_mean_learning_rate_scales_the_mean_step():
+    steps = {}
+    for lr in (1.0, 0.5):
+        es = CMAES(np.zeros(4), 0.3, 10, seed=5, mean_lr=lr)
+        x = es.ask()
+        es.tell(-np.sum((x - 1.0) ** 2, axis=1))
+        steps[lr] = es.mean
+    np.testing.assert_allclose(steps[0.5], 0.5 * steps[1.0], rtol=1e-12)
+
+
+def test_new_config_fields_are_checked_before_any_folder_exists(tmp_path):
+    cases = {"policy=tree": "policy", "policy=gait": "drives the Laikago", "mean_lr=0": "mean_lr",
+             "mirrored=true,chaser_popsize=7": "even population", "action_repeat=0": "action_repeat"}  # fmt: skip
+    for assignment, message in cases.items():
+        with pytest.raises(ValueError, match=message):
+            preset("smoke").override(assignment.split(","))
+    with pytest.raises(ValueError, match="symmetry_weight"):
+        CMAESConfig(policy="gait", symmetry_weight=0.1)
+
+
+# --- action repeat -------------------------------------------------------------------------------
+def test_action_repeat_holds_the_command_for_its_simulation_steps(make_env):
+    action = np.random.default_rng(3).uniform(-1, 1, 12)
+    held = make_env(chaser="laikago", scenario="static_zigzag", action_repeat=3)
+    fine = make_env(chaser="laikago", scenario="static_zigzag", action_repeat=1)
+    held.reset(seed=0)
+    fine.reset(seed=0)
+    for _ in range(4):
+        obs_held, *_ = held.step({CHASER: action, ESCAPEE: np.zeros(2)})
+        for _ in range(3):
+            obs_fine, *_ = fine.step({CHASER: action, ESCAPEE: np.zeros(2)})
+    np.testing.assert_array_equal(obs_held[CHASER], obs_fine[CHASER])
+    np.testing.assert_array_equal(held.state()[:-1], fine.state()[:-1])  # all but the step counter
+
+
+# --- the gait prior -----------------------------------------------------------------------------
+def test_trot_generator_at_known_phases():
+    tg = TrotGenerator()
+    a0 = tg.action(0.0)
+    np.testing.assert_allclose(a0[1::3], [0.3, -0.3, -0.3, 0.3], atol=1e-12)  # upper legs: diagonal pairs
+    np.testing.assert_allclose(a0[2::3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(a0[0::3], 0.0)
+    quarter = tg.action(math.pi / 2, amplitude=2.0)
+    np.testing.assert_allclose(quarter[1::3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(quarter[2::3], [-1.2, 0.0, 0.0, -1.2], atol=1e-12)  # FR, RL lift; FL, RR stand
+    assert tg.frequency_at(0.0) == 2.0 and tg.frequency_at(1.0) == 3.0 and tg.frequency_at(-1.0) == 1.0
+
+
+def test_gait_policy_with_zero_parameters_is_the_generator_and_advances_its_phase():
+    policy = GaitPolicy(27, control_dt=0.008)
+    obs = np.zeros(27)
+    for k in range(5):
+        phase = (2 * math.pi * 2.0 * 0.008 * k) % (2 * math.pi)
+        np.testing.assert_allclose(policy.act(obs), TrotGenerator().action(phase), atol=1e-12)
+    policy.reset()
+    assert policy.phase == 0.0
+    np.testing.assert_allclose(policy.act(obs), TrotGenerator().action(0.0), atol=1e-12)
+
+
+def test_gait_policy_saves_and_loads_with_its_normaliser(tmp_path):
+    rng = np.random.default_rng(4)
+    policy = GaitPolicy(27, control_dt=0.004, metadata={"role": "chaser", "robot": "laikago"})
+    policy.set_params(rng.normal(0, 0.1, policy.num_params))
+    policy.set_normalizer(rng.normal(size=27), rng.uniform(0.5, 2, 27))
+    loaded = load_policy(policy.save(tmp_path / "gait.npz"), role="chaser", obs_dim=27, act_dim=12)
+    assert isinstance(loaded, GaitPolicy) and loaded.control_dt == 0.004
+    np.testing.assert_array_equal(loaded.obs_mean, policy.obs_mean)
+    obs = rng.normal(size=(20, 27))
+    for o in obs:
+        np.testing.assert_array_equal(loaded.act(o), policy.act(o))
+    with pytest.raises(ValueError, match="obs_dim=5"):
+        load_policy(tmp_path / "gait.npz", obs_dim=5)
+
+
+def test_the_zero_gait_trots_forward_without_falling(make_env):
+    env = make_env(chaser="laikago", scenario="static_zigzag", max_steps=750, action_repeat=4)
+    episode = rollout(env, GaitPolicy(27, control_dt=0.008), None, seed=0, record=True)
+    assert episode.fall_step is None and episode.length == 750
+    assert episode.trajectory["chaser_pose"][-1][0] > 1.5  # x: ~0.4 m/s for 6 s
+
+
+def test_symmetry_term_refuses_a_stateful_chaser(make_env):
+    env = make_env(chaser="laikago", scenario="cone", max_steps=5)
+    with pytest.raises(ValueError, match="episode state"):
+        rollout(env, GaitPolicy(27), None, seed=0, symmetry_weight=0.001)
+
+
+# --- resume stays exact with every option --------------------------------------------------------
+def _rows(run_dir):
+    """The log rows without their timings (what must repeat exactly)."""
+    timing = ("seconds", "sps", "cma_seconds", "eval_seconds", "total_seconds")
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    return [{k: v for k, v in r.items() if k not in timing} for r in rows]
+
+
+def test_gait_normalised_mirrored_laikago_run_resumes_exactly(tmp_path):
+    cfg = CMAESConfig(generations=1, chase_iterations=(4,), chaser_popsize=4, chase_rollouts=1, max_steps=30,
+                      policy="gait", obs_norm=True, mirrored=True, action_repeat=2, mean_lr=0.7,
+                      symmetry_weight=0.0, eval_every=2, eval_episodes=2, executor="serial")  # fmt: skip
+    whole = make_algorithm("cmaes-zigzag", cfg, tmp_path / "whole")
+    assert whole.train() is True
+    parts = make_algorithm("cmaes-zigzag", cfg, tmp_path / "parts")
+    assert parts.train(max_iterations=2) is False
+    parts.close()  # a trainer owns its folder until it is closed
+    again = make_algorithm("cmaes-zigzag", cfg, tmp_path / "parts", resume=True)
+    assert again.train() is True
+    assert _rows(tmp_path / "parts") == _rows(tmp_path / "whole")
+    a, b = (load_policy(d / "chaser.npz") for d in (tmp_path / "whole", tmp_path / "parts"))
+    assert isinstance(a, GaitPolicy) and a.obs_mean is not None
+    np.testing.assert_array_equal(a.get_params(), b.get_params())
+    np.testing.assert_array_equal(a.obs_std, b.obs_std)
+    assert whole.state.obs_rms.count == sum(r["steps"] for r in _rows(tmp_path / "whole"))
