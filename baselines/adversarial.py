@@ -37,10 +37,11 @@ from chase_escape.escapees import MLPEscapee, make_escapee
 from chase_escape.evaluation import NamedEscapee, evaluation_tasks
 from chase_escape.executors import EpisodeTask, make_executor
 from chase_escape.metrics import summarize
-from chase_escape.policies import MLPPolicy
+from chase_escape.policies import GaitPolicy, MLPPolicy, RunningMeanStd
 from chase_escape.robots import DotBot, chaser_dims
+from chase_escape.world import SIM_TIMESTEP
 
-from .base import open_run_dir
+from .base import load_checkpoint, open_run_dir
 from .cmaes import CMAES
 from .config import CMAESConfig
 from .logs import RunLogger
@@ -91,6 +92,8 @@ class TrainState:
     log: list[dict[str, Any]] = field(default_factory=list)
     steps: int = 0
     seconds: float = 0.0
+    obs_rms: RunningMeanStd | None = None  # the chaser's observation statistics (obs_norm)
+    algo: str = ""  # which trainer wrote it (checked on resume)
 
 
 class CMAESTrainer:
@@ -101,27 +104,42 @@ class CMAESTrainer:
         self.run_dir = Path(run_dir)
         self.stages = plan_stages(algo, config)
         self.obs_dim, self.act_dim = chaser_dims(config.chaser)  # an unknown robot fails here, not in a worker
-        open_run_dir(self.run_dir, algo, config, resume)
-        if resume:
-            with open(self.run_dir / "checkpoint.pkl", "rb") as f:
-                self.state: TrainState = pickle.load(f)
-        else:
-            rng = np.random.default_rng(config.seed)
-            dim = MLPPolicy(self.obs_dim, self.act_dim, config.hidden).num_params
-            self.state = TrainState(rng=rng, chaser_params=np.zeros(dim))
-            names = ["static", *config.extra_escapees]
-            self.state.ensemble = [Adversary(name, None, config.d_min, 0) for name in names]
-            for name in names:
-                make_escapee(name)  # an unknown name fails now, not in a worker
-        self.logger = RunLogger(self.run_dir)
-        self.logger.rewrite(self.state.log)
+        names = ["static", *config.extra_escapees]
+        for name in names:
+            make_escapee(name)  # an unknown name fails now, before the run folder is touched
         self._executor = None
+        self._lock = open_run_dir(self.run_dir, algo, config, resume)
+        try:
+            if resume:
+                self.state: TrainState = load_checkpoint(self.run_dir / "checkpoint.pkl", TrainState, algo)
+            else:
+                self.state = TrainState(rng=np.random.default_rng(config.seed), chaser_params=np.zeros(0), algo=algo,
+                                        obs_rms=RunningMeanStd(self.obs_dim) if config.obs_norm else None)  # fmt: skip
+                self.state.chaser_params = np.zeros(self.chaser_policy().num_params)
+                self.state.ensemble = [Adversary(name, None, config.d_min, 0) for name in names]
+            self.logger = RunLogger(self.run_dir)
+            self.logger.rewrite(self.state.log)
+        except BaseException:
+            self._lock.release()
+            raise
 
     # --- policies ------------------------------------------------------------------------------
-    def chaser_policy(self, params: np.ndarray | None = None) -> MLPPolicy:
-        meta = {"robot": self.cfg.chaser, "role": "chaser", "d_min": self.cfg.d_min, "algo": self.algo}
-        return MLPPolicy(self.obs_dim, self.act_dim, self.cfg.hidden,
-                         self.state.chaser_params if params is None else params, meta)  # fmt: skip
+    def chaser_policy(self, params: np.ndarray | None = None) -> MLPPolicy | GaitPolicy:
+        """The chaser with ``params`` (default: the current mean) and the current observation
+        statistics; an empty ``params`` gives the zero policy of the configured class."""
+        c = self.cfg
+        params = self.state.chaser_params if params is None else params
+        params = params if len(params) else None
+        meta = {"robot": c.chaser, "role": "chaser", "d_min": c.d_min, "algo": self.algo,
+                "action_repeat": c.action_repeat}  # fmt: skip
+        if c.policy == "gait":
+            policy = GaitPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta, SIM_TIMESTEP * c.action_repeat)
+        else:
+            policy = MLPPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta)
+        rms = getattr(self.state, "obs_rms", None)
+        if rms is not None and rms.count:
+            policy.set_normalizer(rms.mean, rms.std)
+        return policy
 
     def escapee_policy(self, params: np.ndarray, d_min: float, generation: int) -> MLPPolicy:
         meta = {"robot": "dotbot", "role": "escapee", "d_min": d_min, "generation": generation}
@@ -199,7 +217,8 @@ class CMAESTrainer:
     def _chase_iteration(self, stage: Stage) -> dict[str, Any]:
         s, c = self.state, self.cfg
         if s.chaser_cma is None:  # warm start from the previous generation's mean
-            s.chaser_cma = CMAES(s.chaser_params, c.sigma0, c.chaser_popsize, int(s.rng.integers(2**31)), c.diagonal)
+            s.chaser_cma = CMAES(s.chaser_params, c.sigma0, c.chaser_popsize, int(s.rng.integers(2**31)),
+                                 c.diagonal, c.mirrored, c.mean_lr)  # fmt: skip
         opponents = self._chase_opponents(stage)
         pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]
         env_kw = self.cfg.env_kwargs(stage.scenario, "chase")
@@ -207,7 +226,8 @@ class CMAESTrainer:
         candidates = s.chaser_cma.ask()
         ask_seconds = time.perf_counter() - t_cma
         specs = [self._spec(a) for a in opponents]
-        tasks = [EpisodeTask(env_kw, self.chaser_policy(x), specs[a], seed, None, c.symmetry_weight)
+        tasks = [EpisodeTask(env_kw, self.chaser_policy(x), specs[a], seed, None, c.symmetry_weight,
+                             obs_stats=c.obs_norm)
                  for x in candidates for seed, a in pairs]  # fmt: skip
         t_eval = time.perf_counter()
         episodes = self.executor.map(tasks)
@@ -216,6 +236,10 @@ class CMAESTrainer:
         t_cma = time.perf_counter()
         s.chaser_cma.tell(fitness)
         s.chaser_params = s.chaser_cma.mean
+        if s.obs_rms is not None:  # ARS: the next iteration normalises with every state seen so far
+            for e in episodes:
+                if e.obs_stats is not None:
+                    s.obs_rms.update(*e.obs_stats)
         row = _fitness_row(fitness, episodes)
         row["cma_seconds"] = time.perf_counter() - t_cma + ask_seconds
         row["eval_seconds"] = t_eval
@@ -304,9 +328,13 @@ class CMAESTrainer:
         atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(self.state))
 
     def close(self) -> None:
-        if self._executor is not None:
-            self._executor.close()
-            self._executor = None
+        """Stop the workers and give the run folder up (safe to call twice)."""
+        try:
+            if self._executor is not None:
+                self._executor.close()
+                self._executor = None
+        finally:
+            self._lock.release()
 
 
 def _fitness_row(fitness: np.ndarray, episodes: list) -> dict[str, Any]:

@@ -13,6 +13,8 @@ An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers:
 from __future__ import annotations
 
 import json
+import os
+import pickle
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
@@ -28,24 +30,122 @@ class Algorithm(Protocol):
     def policies(self) -> dict[str, Any]: ...
 
 
-def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: str = "checkpoint.pkl") -> None:
-    """Check a run folder before training: ``resume`` needs ``marker`` and the same algo and config
-    (``run.json``); a fresh run needs a folder without ``marker``, and gets its ``run.json``."""
-    if resume:
-        if not (run_dir / marker).exists():
-            raise FileNotFoundError(f"--resume: no {marker} in {run_dir}")
-        saved = json.loads((run_dir / "run.json").read_text())
-        if saved["algo"] != algo or type(config).from_json(json.dumps(saved["config"])) != config:
-            raise ValueError(
-                f"--resume: {run_dir} holds a run with another algo or config; "
-                "resume it with the same --algo, --preset and --set"
-            )
-        return
-    if (run_dir / marker).exists():
-        raise FileExistsError(f"{run_dir} already holds a run; pass --resume or choose another --out")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    run = {"algo": algo, "config": json.loads(config.to_json())}
-    atomic_write_bytes(run_dir / "run.json", json.dumps(run, indent=1).encode())
+class RunError(Exception):
+    """A run folder or checkpoint that cannot be used as asked; the message says what to do."""
+
+
+#: Config fields a resumed run may change: results are identical on every executor and worker count.
+RESUME_MAY_CHANGE = ("executor", "workers")
+
+
+class RunLock:
+    """This process's exclusive hold on a run folder (``flock`` on ``run_dir/.lock``, released by
+    :meth:`release` or by the process's death, even SIGKILL)."""
+
+    def __init__(self, run_dir: Path) -> None:
+        import fcntl
+
+        self.path = run_dir / ".lock"
+        self._file = open(self.path, "a+")  # noqa: SIM115 - held for the trainer's lifetime
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._file.seek(0)
+            owner = self._file.read().strip() or "another process"
+            self._file.close()
+            raise RunError(
+                f"{run_dir} is being trained by {owner}; wait for it to stop or choose another --out"
+            ) from None
+        self._file.seek(0)
+        self._file.truncate()
+        self._file.write(f"pid {os.getpid()}")
+        self._file.flush()
+
+    def release(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+
+def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: str = "checkpoint.pkl") -> RunLock:
+    """Take a run folder for this process and check it before training.
+
+    A fresh run needs a folder with no run in it (a ``run.json`` with the same algo and config but
+    no ``marker`` is a run that died before its first checkpoint, and starts over); ``resume``
+    needs ``marker`` and a ``run.json`` of the same algo and config (``executor`` and ``workers``
+    may differ). Returns the lock the trainer holds until it closes.
+    """
+    run_dir = Path(run_dir)
+    if resume and not (run_dir / marker).exists():
+        raise RunError(f"--resume: {run_dir} has no {marker} (no checkpoint yet): start it without --resume")
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        lock = RunLock(run_dir)
+    except RunError:
+        raise
+    except OSError as exc:
+        raise RunError(f"--out {run_dir}: cannot use it as a run folder ({exc.strerror or exc})") from None
+    try:
+        saved = _read_run_json(run_dir)
+        has_marker = (run_dir / marker).exists()
+        if resume:
+            if saved is None or saved["algo"] != algo or not _same_run(saved["config"], config):
+                held = "no run.json" if saved is None else f"a {saved['algo']} run with another config"
+                raise RunError(f"--resume: {run_dir} holds {held}; resume it with the same --algo, --preset and --set")
+        else:
+            if saved is not None and (has_marker or saved["algo"] != algo or not _same_run(saved["config"], config)):
+                raise RunError(
+                    f"{run_dir} already holds a {saved['algo']} run; "
+                    "pass --resume to continue it or choose another --out"
+                )
+            if saved is None and any((run_dir / f).exists() for f in (marker, "checkpoint.pkl", "model.zip")):
+                raise RunError(f"{run_dir} holds a checkpoint but no run.json; choose another --out")
+            run = {"algo": algo, "config": json.loads(config.to_json())}
+            atomic_write_bytes(run_dir / "run.json", json.dumps(run, indent=1).encode())
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+def _read_run_json(run_dir: Path) -> dict[str, Any] | None:
+    path = run_dir / "run.json"
+    if not path.exists():
+        return None
+    try:
+        saved = json.loads(path.read_text())
+        if not isinstance(saved, dict) or "algo" not in saved or "config" not in saved:
+            raise ValueError("no algo / config")
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise RunError(f"{path}: not a run.json of this package ({exc}); choose another --out") from None
+    return saved
+
+
+def _same_run(saved_config: dict[str, Any], config: Any) -> bool:
+    """Whether a saved config is ``config`` up to the fields a resume may change."""
+    now = json.loads(config.to_json())
+    drop = set(RESUME_MAY_CHANGE)
+    return {k: v for k, v in saved_config.items() if k not in drop} == {k: v for k, v in now.items() if k not in drop}
+
+
+def load_checkpoint(path: Path, expected: type, algo: str) -> Any:
+    """Unpickle a trainer checkpoint, with a clear :class:`RunError` for a truncated, empty or
+    foreign file, or one written by another algorithm."""
+    try:
+        with open(path, "rb") as f:
+            state = pickle.load(f)
+    except FileNotFoundError:
+        raise RunError(f"{path}: no checkpoint to resume") from None
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the same to the user
+        raise RunError(
+            f"{path}: not a readable checkpoint ({type(exc).__name__}); the file is truncated, empty or "
+            "not from this package: restore it or start a new run with another --out"
+        ) from None
+    if not isinstance(state, expected):
+        raise RunError(f"{path}: holds a {type(state).__name__}, expected a {algo} checkpoint ({expected.__name__})")
+    saved_algo = getattr(state, "algo", "")
+    if saved_algo and saved_algo != algo:
+        raise RunError(f"{path}: a {saved_algo} checkpoint, but this run is {algo}")
+    return state
 
 
 def _cmaes(name: str):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any, get_args, get_origin, get_type_hints
 
@@ -43,6 +44,19 @@ class ConfigMixin:
             changes[key] = _parse(hints[key], raw, key)
         return dataclasses.replace(self, **changes)
 
+    def check_minimums(self, minimums: dict[str, float], positive: tuple[str, ...] = ()) -> None:
+        """Raise ``ValueError`` naming the first field below its minimum (``positive``: must be > 0);
+        called from ``__post_init__``, so a bad value fails before any run folder exists."""
+        for name, low in minimums.items():
+            values = getattr(self, name)
+            for v in values if isinstance(values, tuple) else (values,):
+                if not v >= low:
+                    raise ValueError(f"{name}: expected values >= {low:g}, got {values!r}")
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: expected a positive finite number, got {v!r}")
+
     @classmethod
     def help_text(cls) -> str:
         return "\n".join(f"  {f.name} = {f.default!r}: {f.metadata['help']}" for f in fields(cls))
@@ -75,13 +89,34 @@ class CMAESConfig(ConfigMixin):
     eval_episodes: int = _f(20, "episodes per evaluation of the CMA mean")
     executor: str = _f("pool", "serial, pool or ray")
     workers: int = _f(2, "pool / Ray workers")
+    # Learning-speed levers (docs/training.md); the defaults are the paper's protocol.
+    policy: str = _f("mlp", "chaser policy: mlp (the paper's) or gait (an MLP modulating a trot generator, PMTG)")
+    obs_norm: bool = _f(False, "normalise the chaser's observations by their running mean / std (ARS)")
+    mirrored: bool = _f(False, "mirrored (antithetic) sampling: candidates in pairs mean +- sigma z")
+    mean_lr: float = _f(1.0, "CMA-ES learning rate of the mean (pycma CMA_cmean)")
+    fall_penalty: float = _f(0.0, "subtracted from the chaser's return at its first fall (not in the paper: 0)")
+    action_repeat: int = _f(1, "0.002 s simulation steps per policy step (1: the policy at 500 Hz)")
+    solver_iterations: int = _f(50, "PyBullet solver iterations (PyBullet's default 50)")
 
     def env_kwargs(self, scenario: str, mode: str) -> dict[str, Any]:
-        """Keywords of the env every rollout of this run uses."""
+        """Keywords of the env every rollout of this run uses (``max_steps`` counts policy steps)."""
         return {"chaser": self.chaser, "scenario": scenario, "mode": mode, "max_steps": self.max_steps,
-                "d_min": self.d_min, "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight}  # fmt: skip
+                "d_min": self.d_min, "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight,
+                "fall_penalty": self.fall_penalty, "action_repeat": self.action_repeat,
+                "num_solver_iterations": self.solver_iterations}  # fmt: skip
 
     def __post_init__(self) -> None:
+        # pycma needs two candidates to rank; every count below is used as a divisor or a range.
+        self.check_minimums(
+            {"generations": 1, "chase_iterations": 1, "escape_iterations": 1, "escapees_per_generation": 1,
+             "chaser_popsize": 2, "escapee_popsize": 2, "chase_rollouts": 1, "escape_rollouts": 1, "max_steps": 1,
+             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "fall_penalty": 0},
+            positive=("sigma0", "d_min"),
+        )  # fmt: skip
+        check_executor(self.executor)
+        low, high = self.escape_d_min_range
+        if not 0 < low < high:
+            raise ValueError(f"escape_d_min_range: expected 0 < low < high, got {self.escape_d_min_range}")
         if len(self.chase_iterations) < self.generations:
             raise ValueError(
                 f"chase_iterations: expected {self.generations} values (one per generation), "
@@ -89,6 +124,23 @@ class CMAESConfig(ConfigMixin):
             )
         if not 0 <= self.heldout_per_generation < max(self.escapees_per_generation, 1):
             raise ValueError("heldout_per_generation: expected fewer held-out than trained escapees per generation")
+        if self.policy not in ("mlp", "gait"):
+            raise ValueError(f"policy: expected 'mlp' or 'gait', got {self.policy!r}")
+        if self.policy == "gait" and self.chaser != "laikago":
+            raise ValueError(f"policy: 'gait' drives the Laikago's joints, got chaser={self.chaser!r}")
+        if self.policy == "gait" and self.symmetry_weight:
+            raise ValueError("symmetry_weight: expected 0 with policy='gait' (the gait's phase is episode state)")
+        if self.mirrored and self.chaser_popsize % 2:
+            raise ValueError(f"chaser_popsize: mirrored sampling needs an even population, got {self.chaser_popsize}")
+        if not 0 < self.mean_lr <= 1:
+            raise ValueError(f"mean_lr: expected a learning rate in (0, 1], got {self.mean_lr}")
+        if self.action_repeat < 1 or self.solver_iterations < 1:
+            raise ValueError("action_repeat, solver_iterations: expected integers >= 1")
+
+
+def check_executor(kind: str) -> None:
+    if kind not in ("serial", "pool", "ray"):
+        raise ValueError(f"executor: expected 'serial', 'pool' or 'ray', got {kind!r}")
 
 
 def _parse(hint: Any, raw: str, key: str) -> Any:

@@ -1,7 +1,9 @@
 """Hyper-parameter grid search (the paper grid-searched MADDPG and MATD3), through the executors.
 
-Every point of the grid is a full training run in its own folder under ``out`` (so an interrupted
-search can be re-run: finished trials are read back, not trained again), evaluated at the end with
+Every point of the grid is a full training run in its own folder under ``out``, named by the
+point's values (``trial_<hash>``), so an interrupted search can be re-run: a finished trial of the
+same algo, preset and values is read back, not trained again, and a search with other values
+trains its own trials beside the old ones. Each trial is evaluated at the end with
 the algorithm's own evaluation; the table, sorted by the final chaser return, is written as
 ``results.csv`` and ``results.md``.
 
@@ -12,6 +14,7 @@ the algorithm's own evaluation; the table, sorted by the final chaser return, is
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import itertools
 import json
@@ -29,19 +32,27 @@ def grid_points(grid: dict[str, list[str]]) -> list[list[str]]:
     return [[f"{k}={v}" for k, v in zip(keys, values)] for values in itertools.product(*(grid[k] for k in keys))]
 
 
+def trial_folder(algo: str, preset: str, assignments: list[str]) -> str:
+    """The folder of one grid point: a hash of what defines the trial."""
+    key = json.dumps([algo, preset, list(assignments)]).encode()
+    return f"trial_{hashlib.sha1(key).hexdigest()[:12]}"
+
+
 def run_trial(job: tuple[str, str, list[str], str]) -> dict[str, Any]:
     """Train one grid point to the end (or resume it) and return its row of the results table."""
     algo, preset, assignments, run_dir = job
     result_file = Path(run_dir) / "trial.json"
     if result_file.exists():
-        return json.loads(result_file.read_text())
+        row = json.loads(result_file.read_text())
+        if row.get("job") == [algo, preset, list(assignments)]:
+            return row
     cfg = default_config(algo, preset).override(assignments)
     resume = (Path(run_dir) / "checkpoint.pkl").exists() or (Path(run_dir) / "model.zip").exists()
     trainer = make_algorithm(algo, cfg, run_dir, resume=resume)
     try:
         trainer.train()
         last = trainer.state.log[-1]
-        row = {"point": dict(a.split("=", 1) for a in assignments),
+        row = {"job": [algo, preset, list(assignments)], "point": dict(a.split("=", 1) for a in assignments),
                "metrics": {k: v for k, v in last.items() if k.startswith("eval")}, "run": str(run_dir)}  # fmt: skip
     finally:
         trainer.close()
@@ -54,7 +65,7 @@ def grid_search(
 ) -> list[dict[str, Any]]:
     out = Path(out)
     points = grid_points(grid)
-    jobs = [(algo, preset, [*base, *p], str(out / f"trial_{i:03d}")) for i, p in enumerate(points)]
+    jobs = [(algo, preset, [*base, *p], str(out / trial_folder(algo, preset, [*base, *p]))) for p in points]
     trials = executor.call(run_trial, jobs)
     rows = [{**{k: t["point"][k] for k in grid}, **t["metrics"], "run": t["run"]} for t in trials]
     key = next((k for k in ("eval/chaser_return", "eval_return_mean") if k in rows[0]), None)

@@ -34,7 +34,7 @@ from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
 from chase_escape.rollout import Transition, play
 
-from .base import open_run_dir
+from .base import load_checkpoint, open_run_dir
 from .config import ConfigMixin, _f
 
 AGENTS = (CHASER, ESCAPEE)
@@ -73,6 +73,14 @@ class MATD3Config(ConfigMixin):
         """Keywords of the env this run trains and evaluates in."""
         return {"chaser": self.chaser, "scenario": self.scenario, "max_steps": self.max_steps,
                 "action_repeat": self.action_repeat}  # fmt: skip
+
+    def __post_init__(self) -> None:
+        self.check_minimums(
+            {"episodes": 1, "max_steps": 1, "action_repeat": 1, "hidden": 1, "batch_size": 1, "buffer_size": 1,
+             "learning_starts": 0, "updates_per_step": 0, "n_critics": 1, "policy_delay": 1, "eval_every": 1,
+             "eval_episodes": 1, "max_seconds": 0, "checkpoint_seconds": 0},
+            positive=("actor_lr", "critic_lr", "tau"),
+        )  # fmt: skip
 
 
 MADDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
@@ -264,6 +272,7 @@ class MATD3State:
     steps: int = 0
     seconds: float = 0.0
     log: list[dict[str, Any]] = field(default_factory=list)
+    algo: str = ""  # which trainer wrote it (checked on resume)
 
 
 class MATD3Trainer:
@@ -273,10 +282,17 @@ class MATD3Trainer:
         self.algo, self.cfg, self.run_dir = algo, config, Path(run_dir)
         torch.set_num_threads(1)  # 2x64 networks: threads cost more than they give
         self.env = ChaseEscapeEnv(**config.env_kwargs())
-        open_run_dir(self.run_dir, algo, config, resume)
+        try:
+            self._lock = open_run_dir(self.run_dir, algo, config, resume)
+        except BaseException:
+            self.env.close()
+            raise
         if resume:
-            with open(self.run_dir / "checkpoint.pkl", "rb") as f:
-                self.state: MATD3State = pickle.load(f)
+            try:
+                self.state: MATD3State = load_checkpoint(self.run_dir / "checkpoint.pkl", MATD3State, algo)
+            except BaseException:
+                self.close()
+                raise
         else:
             torch.manual_seed(config.seed)
             env = self.env
@@ -297,6 +313,7 @@ class MATD3Trainer:
                 }
             self.state = MATD3State(MATD3(dims, config, learners), ReplayBuffer(config.buffer_size, buf_dims),
                                     np.random.default_rng(config.seed), torch.get_rng_state())  # fmt: skip
+            self.state.algo = algo
         torch.set_rng_state(self.state.torch_rng)
         # Rows appended after the last checkpoint are dropped: a resumed run re-runs those episodes.
         atomic_write_bytes(
@@ -307,7 +324,8 @@ class MATD3Trainer:
     def policies(self) -> dict[str, Any]:
         nets = self.state.learner.nets
         out = {"chaser": actor_to_policy(nets[CHASER].actor, {"robot": self.cfg.chaser, "role": "chaser",
-                                                               "algo": self.algo})}  # fmt: skip
+                                                               "algo": self.algo,
+                                                               "action_repeat": self.cfg.action_repeat})}  # fmt: skip
         if ESCAPEE in nets:
             out["escapee"] = actor_to_policy(
                 nets[ESCAPEE].actor, {"robot": "dotbot", "role": "escapee", "algo": self.algo}
@@ -408,7 +426,11 @@ class MATD3Trainer:
             policy.save(self.run_dir / f"{role}.npz")
 
     def close(self) -> None:
-        self.env.close()
+        """Close the env and give the run folder up (safe to call twice)."""
+        try:
+            self.env.close()
+        finally:
+            self._lock.release()
 
 
 def config_for(algo: str, **fields_: Any) -> MATD3Config:

@@ -29,7 +29,7 @@ from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
 from chase_escape.wrappers import ChaserEnv
 
-from .base import open_run_dir
+from .base import RunError, open_run_dir
 from .config import ConfigMixin, _f
 from .matd3 import linear_layers
 
@@ -53,6 +53,10 @@ class SB3Config(ConfigMixin):
         """Keywords of the env (under ``ChaserEnv``) this run trains and evaluates in."""
         return {"chaser": self.chaser, "scenario": self.scenario, "max_steps": self.max_steps,
                 "action_repeat": self.action_repeat}  # fmt: skip
+
+    def __post_init__(self) -> None:
+        self.check_minimums({"total_steps": 1, "chunk_steps": 1, "n_envs": 1, "max_steps": 1, "action_repeat": 1,
+                             "eval_episodes": 1}, positive=("learning_rate",))  # fmt: skip
 
 
 def export_chaser(model: Any, algo: str, metadata: dict[str, Any]) -> MLPPolicy:
@@ -81,9 +85,18 @@ class SB3Trainer:
                                  vec_env_cls=vec_cls)  # fmt: skip
         cls = SAC if algo == "sb3-sac" else PPO
         model_path = self.run_dir / "model.zip"
-        open_run_dir(self.run_dir, algo, config, resume, marker="model.zip")
+        try:
+            self._lock = open_run_dir(self.run_dir, algo, config, resume, marker="model.zip")
+        except BaseException:
+            self.venv.close()
+            raise
         if resume:
-            self.model = cls.load(model_path, env=self.venv)
+            try:
+                self.model = cls.load(model_path, env=self.venv)
+            except Exception as exc:  # noqa: BLE001 - a damaged model.zip, whatever SB3 raises
+                self.close()
+                raise RunError(f"{model_path}: not a readable SB3 model ({type(exc).__name__}); restore it "
+                               "or start a new run with another --out") from None  # fmt: skip
             if algo == "sb3-sac" and (self.run_dir / "replay_buffer.pkl").exists():
                 self.model.load_replay_buffer(self.run_dir / "replay_buffer.pkl")
             self.log = [json.loads(line) for line in (self.run_dir / "metrics.jsonl").read_text().splitlines()]
@@ -103,7 +116,7 @@ class SB3Trainer:
         return float(sum(r["seconds"] for r in self.log))
 
     def policies(self) -> dict[str, Any]:
-        meta = {"robot": self.cfg.chaser, "role": "chaser", "algo": self.algo}
+        meta = {"robot": self.cfg.chaser, "role": "chaser", "algo": self.algo, "action_repeat": self.cfg.action_repeat}
         return {"chaser": export_chaser(self.model, self.algo, meta)}
 
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:
@@ -141,4 +154,8 @@ class SB3Trainer:
         atomic_write_bytes(self.run_dir / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in self.log).encode())
 
     def close(self) -> None:
-        self.venv.close()
+        """Close the envs and give the run folder up (safe to call twice)."""
+        try:
+            self.venv.close()
+        finally:
+            self._lock.release()

@@ -17,7 +17,7 @@ from . import geometry, scripted
 from .env import CHASER, ESCAPEE, ChaseEscapeEnv
 from .escapees import EscapeePolicy, list_escapees, make_escapee, register_escapee, unregister_escapee
 from .evaluation import Evaluation, evaluate
-from .policies import MLPPolicy
+from .policies import GaitPolicy, MLPPolicy, load_policy
 from .render import record_episode, save_video
 from .robots import DotBotConfig, LaikagoConfig, UnicycleConfig
 from .rollout import Episode, Transition, play, rollout
@@ -52,6 +52,7 @@ __all__ = [
     "Evaluation",
     "LaikagoConfig",
     "Learned",
+    "GaitPolicy",
     "MLPPolicy",
     "Sine",
     "StaticZigzag",
@@ -62,6 +63,7 @@ __all__ = [
     "evaluate",
     "geometry",
     "list_escapees",
+    "load_policy",
     "make_escapee",
     "parallel_env",
     "play",

@@ -14,6 +14,10 @@
   run per grid point, through the executors, and a table of the results.
 - ``chase-escape escapees``: list every escapee name (built-ins, registered, entry points).
 - ``chase-escape spaces``: print each agent's observation and action space.
+
+A mistake (a bad value, a run folder that is not this run's, a missing file) is reported as one
+line, ``chase-escape: error: ...``, with exit status 2; ``--debug`` shows the traceback instead.
+Ctrl-C or SIGTERM stops a training run at once, its workers with it, and says how to resume.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -69,11 +74,13 @@ def _train(args: argparse.Namespace) -> int:
         return 0
     shortcuts = {"chaser": args.chaser, "executor": args.executor, "workers": args.workers}
     cfg = cfg.override([f"{k}={v}" for k, v in shortcuts.items() if v is not None] + args.set)
+    if args.max_iterations is not None and args.max_iterations < 1:
+        raise ValueError(f"--max-iterations: expected an integer >= 1, got {args.max_iterations}")
     trainer = bl.base.make_algorithm(args.algo, cfg, args.out, resume=args.resume)
     try:
         finished = trainer.train(max_iterations=args.max_iterations)
         if not finished:
-            print(f"stopped after {trainer.state.steps:,} env steps; continue with --resume")
+            print(f"stopped after {trainer.state.steps:,} env steps; continue with: {_resume_command()}")
             return 0
         if not args.no_report:
             print(bl.report.final_report(trainer, episodes=args.eval_episodes))
@@ -115,10 +122,15 @@ def _eval(args: argparse.Namespace) -> int:
             print(f"-- {name}\n{format_summary(summary)}")
         return 0
     policy = args.chaser_policy
+    action_repeat = args.action_repeat
     if policy not in ("pursuit", "stand"):
+        from .policies import load_policy
+
+        loaded = load_policy(policy, role="chaser")
+        action_repeat = action_repeat or int(loaded.metadata.get("action_repeat", 1))
         policy = f"mlp:{policy}"
     env_kwargs = {"chaser": args.chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps,
-                  "action_repeat": args.action_repeat}  # fmt: skip
+                  "action_repeat": action_repeat or 1}  # fmt: skip
     executor = make_executor(args.executor, workers=args.workers)
     try:
         result = evaluate(env_kwargs, policy, args.escapee or ["static"], args.episodes, args.seed, executor)
@@ -165,7 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--mode", choices=("chase", "escape"), default="chase")
     ev.add_argument("--episodes", type=int, default=20)
     ev.add_argument("--max-steps", type=int, help="episode length (default: the scenario's)")
-    ev.add_argument("--action-repeat", type=int, default=1, help="simulation steps per env step (MATD3 runs: 10)")
+    ev.add_argument("--action-repeat", type=int,
+                    help="simulation steps per env step (default: the policy's own; else 1)")  # fmt: skip
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
     ev.add_argument("--workers", type=int, default=2)
@@ -208,12 +221,40 @@ def build_parser() -> argparse.ArgumentParser:
     for cmd in (ev, esc, tr):
         cmd.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                          help="import MODULE first (it may register escapees)")  # fmt: skip
+    for cmd in (demo, ev, tr, gr, esc, spaces):
+        cmd.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     return parser
+
+
+def _resume_command() -> str:
+    argv = [a for a in sys.argv[1:] if a != "--resume"]
+    return " ".join(["chase-escape", *argv, "--resume"])
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # SIGTERM: stop as Ctrl-C does (workers killed, checkpoint kept)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        hint = f"; the last checkpoint is kept, continue with: {_resume_command()}" if args.command == "train" else ""
+        print(f"chase-escape: interrupted{hint}", file=sys.stderr)
+        return 130
+    except SystemExit:
+        raise
+    except Exception as exc:  # noqa: BLE001 - one line for the user; --debug for the traceback
+        if args.debug:
+            raise
+        known = isinstance(exc, (ValueError, OSError)) or type(exc).__name__ == "RunError"
+        text = str(exc) if known else f"{type(exc).__name__}: {exc}"
+        print(f"chase-escape: error: {text} (--debug shows the traceback)", file=sys.stderr)
+        return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

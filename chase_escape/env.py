@@ -61,6 +61,7 @@ class ChaseEscapeEnv(ParallelEnv):
         d_min: catch distance (m); ``reset(options={"d_min": x})`` changes it per episode.
         catch_bonus: w1 of Eq. 1.
         pose_weight: w2 of Eq. 1.
+        fall_penalty: subtracted once, at the chaser's first fall in an episode (not in the paper; 0).
         action_repeat: 0.002 s simulation steps per env step (1: control at 500 Hz).
         escapee: the dot-bot's numbers.
         render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (GUI).
@@ -84,6 +85,7 @@ class ChaseEscapeEnv(ParallelEnv):
         d_min: float = 0.5,
         catch_bonus: float = 1.0,
         pose_weight: float = 0.0005,
+        fall_penalty: float = 0.0,
         action_repeat: int = 1,
         escapee: DotBotConfig = DotBotConfig(),
         render_mode: str | None = None,
@@ -96,6 +98,9 @@ class ChaseEscapeEnv(ParallelEnv):
             raise ValueError(f"render_mode: expected None, 'rgb_array' or 'human', got {render_mode!r}")
         if int(action_repeat) < 1:
             raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
+        if max_steps is not None and (isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1):
+            raise ValueError(f"max_steps: expected an integer >= 1 (env steps) or None, got {max_steps!r}")
+        render_size = _check_render_size(render_size)
         self.chaser_config = chaser_config(chaser)
         self.scenario = scenario_config(scenario)
         self.mode = mode
@@ -103,10 +108,13 @@ class ChaseEscapeEnv(ParallelEnv):
         self.default_d_min = self.d_min = _check_d_min(d_min)
         self.catch_bonus = float(catch_bonus)
         self.pose_weight = float(pose_weight)
+        self.fall_penalty = float(fall_penalty)
+        if not (math.isfinite(self.fall_penalty) and self.fall_penalty >= 0):
+            raise ValueError(f"fall_penalty: expected a finite number >= 0, got {fall_penalty!r}")
         self.action_repeat = int(action_repeat)
         self.dt = SIM_TIMESTEP * self.action_repeat
         self.render_mode = render_mode
-        self.render_size = tuple(render_size)
+        self.render_size = render_size
 
         self.world = World(gui=render_mode == "human", num_solver_iterations=num_solver_iterations)
         self.chaser = self.chaser_config.build(self.world)
@@ -139,6 +147,8 @@ class ChaseEscapeEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"reset(options=...): expected a dict such as {{'d_min': 0.6}} or None, got {options!r}")
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
         self.d_min = self.default_d_min
@@ -154,6 +164,7 @@ class ChaseEscapeEnv(ParallelEnv):
         self.escapee.pose = self._plan.place(start)
         self.steps = 0
         self.catches = 0
+        self._has_fallen = False
         self._d_prev = self._distance(start)
         self.agents = self.possible_agents[:]
         self._ended = None
@@ -184,12 +195,14 @@ class ChaseEscapeEnv(ParallelEnv):
         d = self._distance(pose)
         heading_error = self._heading_error(pose)
         caught = d <= self.d_min
+        fell = self.chaser.fallen()
         r_chaser, chaser_terms = chaser_reward(
             self._d_prev, d, heading_error, caught,
             self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
+            fell and not self._has_fallen, self.fall_penalty,
         )  # fmt: skip
+        self._has_fallen = self._has_fallen or fell
         r_escapee, escapee_terms = escapee_reward(self._d_prev, d)
-        fell = self.chaser.fallen()
         escaped = False
         d_next = d
         reason = "chaser fell" if fell and self.mode == "chase" else None
@@ -234,6 +247,8 @@ class ChaseEscapeEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     def state(self) -> np.ndarray:
+        if not hasattr(self, "steps"):
+            raise RuntimeError("state(): call reset() first; there is no episode yet")
         e = self.escapee.pose
         extra = (e.x, e.y, e.yaw, self.steps / self.max_steps)
         return np.concatenate((self.chaser.state(), extra)).astype(np.float32)
@@ -254,6 +269,19 @@ class ChaseEscapeEnv(ParallelEnv):
             world.close()
         self.agents = []
         self._ended = "the env is closed"
+
+    def __reduce__(self):
+        # A copy would share this env's PyBullet client: stepping it would move this env's robot and
+        # closing it would disconnect this env. Refuse instead.
+        raise TypeError(
+            "ChaseEscapeEnv cannot be copied or pickled (it owns a PyBullet client); "
+            "make another with chase_escape.parallel_env(**kwargs), or pickle the keywords"
+        )
+
+    def __deepcopy__(self, memo: dict) -> ChaseEscapeEnv:
+        return self.__reduce__()  # raises
+
+    __copy__ = __reduce__
 
     def __del__(self) -> None:
         try:
@@ -346,6 +374,17 @@ def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray
     if not np.isfinite(arr).all():
         raise ValueError(f"{agent}: expected finite action values, got {arr.tolist()}")
     return np.minimum(np.maximum(arr, -1.0), 1.0)
+
+
+def _check_render_size(size: Any) -> tuple[int, int]:
+    try:
+        w, h = size
+        ok = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 1 <= v <= 4096 for v in (w, h))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"render_size: expected (width, height), two integers from 1 to 4096 pixels, got {size!r}")
+    return int(w), int(h)
 
 
 def _check_d_min(value: Any) -> float:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import warnings
 from collections.abc import Callable
 from importlib import metadata
 from typing import Any, Protocol, runtime_checkable
@@ -53,6 +54,8 @@ def register_escapee(name: str, factory: Callable[..., Any] | str | None = None,
         raise ValueError(f"escapee name: expected a non-empty string without ':', got {name!r}")
 
     def _register(f: Callable[..., Any] | str):
+        if name in BUILTIN_ESCAPEES:
+            raise ValueError(f"escapee {name!r} is built in; register yours under another name")
         if not overwrite and name in _known():
             raise ValueError(f"escapee {name!r} is already registered; pass overwrite=True to replace it")
         if not (callable(f) or (isinstance(f, str) and ":" in f)):
@@ -64,6 +67,9 @@ def register_escapee(name: str, factory: Callable[..., Any] | str | None = None,
 
 
 def unregister_escapee(name: str) -> None:
+    """Forget a name registered with :func:`register_escapee` (built-ins stay)."""
+    if name in BUILTIN_ESCAPEES:
+        raise ValueError(f"escapee {name!r} is built in and cannot be unregistered (rollout's default is 'static')")
     _REGISTRY.pop(name, None)
 
 
@@ -76,6 +82,8 @@ def make_escapee(spec: Any, **kwargs: Any) -> EscapeePolicy:
     """An escapee policy from a name, ``"mlp:<path>"``, an ``MLPPolicy`` or a ready policy object."""
     if isinstance(spec, MLPPolicy):
         return MLPEscapee(spec)
+    if isinstance(spec, type):  # a class is a factory, as in register_escapee(name, cls)
+        return _checked(spec.__name__, spec(**kwargs))
     if not isinstance(spec, str):
         if isinstance(spec, EscapeePolicy):
             return spec
@@ -88,9 +96,12 @@ def make_escapee(spec: Any, **kwargs: Any) -> EscapeePolicy:
     factory = known[spec]
     if isinstance(factory, str):
         factory = _load_attr(factory)
-    policy = factory(**kwargs)
-    if not isinstance(policy, EscapeePolicy):
-        raise TypeError(f"escapee {spec!r}: its factory returned {policy!r}, which lacks reset(rng) / act(obs, info)")
+    return _checked(spec, factory(**kwargs))
+
+
+def _checked(name: str, policy: Any) -> EscapeePolicy:
+    if isinstance(policy, type) or not isinstance(policy, EscapeePolicy):
+        raise TypeError(f"escapee {name!r}: its factory returned {policy!r}, which lacks reset(rng) / act(obs, info)")
     return policy
 
 
@@ -101,9 +112,23 @@ def _known() -> dict[str, Callable[..., Any] | str]:
     except TypeError:  # Python 3.9's entry_points() takes no group
         eps = metadata.entry_points().get(ENTRY_POINT_GROUP, [])
     for ep in eps:
+        if ep.name in BUILTIN_ESCAPEES:
+            _warn_once(f"entry point {ep.name} = {ep.value} in {ENTRY_POINT_GROUP!r} reuses a built-in escapee "
+                       "name and is ignored; rename it in its package")  # fmt: skip
+            continue
         found[ep.name] = ep.value
     found.update(_REGISTRY)
+    found.update(BUILTIN_ESCAPEES)
     return found
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_once(message: str) -> None:
+    if message not in _WARNED:
+        _WARNED.add(message)
+        warnings.warn(message, stacklevel=3)
 
 
 def _load_attr(target: str) -> Callable[..., Any]:
@@ -190,7 +215,24 @@ class MLPEscapee:
         return self.limits.max_speed * float(a[0]), self.limits.max_turn_rate * float(a[1])
 
 
-register_escapee("static", StaticEscapee)
-register_escapee("random", RandomEscapee)
-register_escapee("flee", FleeEscapee)
-register_escapee("circle", CircleEscapee)
+class NamedEscapee:
+    """An escapee policy that keeps the name it was asked for (for reports)."""
+
+    def __init__(self, name: str, policy: Any) -> None:
+        self.name, self.policy = name, policy
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.policy.reset(rng)
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
+        return self.policy.act(observation, info)
+
+
+#: The package's own escapees: always these names (a plugin cannot shadow them), never timed.
+BUILTIN_ESCAPEES: dict[str, Callable[..., Any]] = {
+    "static": StaticEscapee,
+    "random": RandomEscapee,
+    "flee": FleeEscapee,
+    "circle": CircleEscapee,
+}
+TRUSTED_ESCAPEES = (StaticEscapee, RandomEscapee, FleeEscapee, CircleEscapee, MLPEscapee)

@@ -14,23 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from .escapees import make_escapee
+from .escapees import NamedEscapee, make_escapee
 from .executors import EpisodeTask, SerialExecutor
 from .metrics import format_summary, summarize
-from .rollout import Episode
-
-
-class NamedEscapee:
-    """An escapee policy that keeps the name it was asked for (for reports)."""
-
-    def __init__(self, name: str, policy: Any) -> None:
-        self.name, self.policy = name, policy
-
-    def reset(self, rng: np.random.Generator) -> None:
-        self.policy.reset(rng)
-
-    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
-        return self.policy.act(observation, info)
+from .rollout import ESCAPEE_TIMEOUT, Episode
 
 
 def resolve_escapee(spec: Any) -> NamedEscapee:
@@ -59,13 +46,15 @@ def evaluation_tasks(
     seed: int = 0,
     options: dict[str, Any] | None = None,
     symmetry_weight: float = 0.0,
+    escapee_timeout: float | None = ESCAPEE_TIMEOUT,
 ) -> list[EpisodeTask]:
     pool = [resolve_escapee(e) for e in (escapee if isinstance(escapee, (list, tuple)) else [escapee])]
     tasks = []
     for i in range(episodes):
         s = seed + i
         pick = 0 if len(pool) == 1 else int(np.random.default_rng([s, 2]).integers(len(pool)))
-        tasks.append(EpisodeTask(dict(env_kwargs), chaser, pool[pick], s, options, symmetry_weight))
+        tasks.append(EpisodeTask(dict(env_kwargs), chaser, pool[pick], s, options, symmetry_weight,
+                                 escapee_timeout=escapee_timeout))  # fmt: skip
     return tasks
 
 
@@ -78,6 +67,7 @@ def evaluate(
     executor: Any = None,
     options: dict[str, Any] | None = None,
     symmetry_weight: float = 0.0,
+    escapee_timeout: float | None = ESCAPEE_TIMEOUT,
 ) -> Evaluation:
     """Run ``episodes`` episodes and aggregate them (see :func:`chase_escape.metrics.summarize`).
 
@@ -87,7 +77,8 @@ def evaluate(
         chaser: the chaser policy (an ``MLPPolicy``, ``"mlp:<path>"``, a callable, ``"pursuit"``...).
         escapee: one escapee (name, ``"mlp:<path>"``, policy object) or a list to draw from.
         executor: an executor from :mod:`chase_escape.executors`; serial if omitted.
+        escapee_timeout: seconds one ``act`` of a user's escapee may take (``None``: no limit).
     """
-    tasks = evaluation_tasks(env_kwargs, chaser, escapee, episodes, seed, options, symmetry_weight)
+    tasks = evaluation_tasks(env_kwargs, chaser, escapee, episodes, seed, options, symmetry_weight, escapee_timeout)
     results = (executor or SerialExecutor()).map(tasks)
     return Evaluation(results, summarize(results))

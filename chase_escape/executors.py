@@ -9,11 +9,14 @@ client each) across tasks.
 - ``SerialExecutor()``: in this process.
 - ``ProcessExecutor(workers=2)``: a ``concurrent.futures`` pool of spawned processes. A worker
   that dies (even by SIGKILL) breaks the pool; the pool is rebuilt and the unfinished tasks are
-  re-run, up to ``max_restarts`` times.
-- ``RayExecutor(address=None, workers=2, temp_dir=...)``: ``address="auto"`` joins a running
-  cluster; otherwise a local Ray is started on demand with its temp dir inside ``temp_dir``
-  (linked from there to a short path when ``temp_dir`` is too long for Ray's sockets) (extra
-  ``ray``). Ray re-runs the tasks of a dead worker itself.
+  re-run, up to ``max_restarts`` times. Workers die with their parent (Linux's parent-death
+  signal), however it ends, and an interrupted ``map`` (Ctrl-C, SIGTERM, an error) kills them at
+  once instead of waiting for their tasks.
+- ``RayExecutor(address=None, workers=2, temp_dir=...)``: ``address="auto"`` or ``"host:port"``
+  (or the ``RAY_ADDRESS`` variable, which is how the CLI trainers join one) joins a running
+  cluster, in whatever auth mode the user set for it; otherwise a local Ray is started on demand
+  with its temp dir inside ``temp_dir`` (linked from there to a short path when ``temp_dir`` is too
+  long for Ray's sockets) (extra ``ray``). Ray re-runs the tasks of a dead worker itself.
 
 Ray's authentication mode (``RAY_AUTH_MODE``, token by default since Ray 2.60) is read once, when
 ``ray`` is imported, and the driver and the cluster it starts must agree on it. So a local start
@@ -37,7 +40,7 @@ from pathlib import Path
 from typing import Any, Callable, Protocol
 
 from .env import ChaseEscapeEnv
-from .rollout import Episode, rollout
+from .rollout import ESCAPEE_TIMEOUT, Episode, rollout
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,8 @@ class EpisodeTask:
     options: dict[str, Any] | None = None
     symmetry_weight: float = 0.0
     record: bool = False
+    obs_stats: bool = False
+    escapee_timeout: float | None = ESCAPEE_TIMEOUT
 
 
 _ENV_CACHE: OrderedDict[str, Any] = OrderedDict()
@@ -73,7 +78,8 @@ def _cached_env(env_kwargs: dict[str, Any]) -> ChaseEscapeEnv:
 def run_task(task: EpisodeTask) -> Episode:
     """Run one task on this process's cached env."""
     env = _cached_env(task.env_kwargs)
-    return rollout(env, task.chaser, task.escapee, task.seed, task.options, task.symmetry_weight, task.record)
+    return rollout(env, task.chaser, task.escapee, task.seed, task.options, task.symmetry_weight, task.record,
+                   obs_stats=task.obs_stats, escapee_timeout=task.escapee_timeout)  # fmt: skip
 
 
 def run_tasks(tasks: list[EpisodeTask]) -> list[Episode]:
@@ -121,7 +127,7 @@ class ProcessExecutor(SerialExecutor):
 
     def __init__(self, workers: int = 2, max_restarts: int = 3, chunks_per_worker: int = 4) -> None:
         self.workers, self.max_restarts, self.chunks_per_worker = (
-            int(workers),
+            _check_workers(workers),
             max_restarts,
             chunks_per_worker,
         )
@@ -132,7 +138,9 @@ class ProcessExecutor(SerialExecutor):
         if self._pool is None:
             import multiprocessing as mp
 
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=mp.get_context("spawn"), initializer=_die_with_parent, initargs=(os.getpid(),)
+            )
         return self._pool
 
     def worker_pids(self) -> list[int]:
@@ -153,15 +161,29 @@ class ProcessExecutor(SerialExecutor):
             pool = self._ensure_pool()
             futures = {i: pool.submit(fn, item) for i, item in pending.items()}
             broken = False
-            for i, fut in futures.items():
-                try:
-                    results[i] = fut.result()
-                    del pending[i]
-                except BrokenProcessPool:
-                    broken = True
+            try:
+                for i, fut in futures.items():
+                    try:
+                        results[i] = fut.result()
+                        del pending[i]
+                    except BrokenProcessPool:
+                        broken = True
+            except BaseException:  # Ctrl-C, SIGTERM or a task's error: nobody will wait for the rest
+                self.terminate()
+                raise
             if broken:
                 self._restart()
         return [results[i] for i in range(len(items))]
+
+    def terminate(self) -> None:
+        """Kill the workers now (their running tasks are lost) and drop the pool."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            if proc.is_alive():
+                proc.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
 
     def _restart(self) -> None:
         self.restarts += 1
@@ -198,10 +220,11 @@ class RayExecutor(SerialExecutor):
         temp_dir: str | Path | None = None,
         max_retries: int = 3,
     ) -> None:
+        address = address or os.environ.get("RAY_ADDRESS") or None  # Ray's own convention for joining
         ray = _import_ray(local=address is None)
         from ray.util import ActorPool
 
-        self.workers = int(workers)
+        self.workers = _check_workers(workers)
         self._ray = ray
         self._started = False
         if not ray.is_initialized():
@@ -272,6 +295,29 @@ def _ray_temp_dir(temp_dir: str | Path | None) -> Path:
         link.unlink()
     link.symlink_to(short, target_is_directory=True)
     return short
+
+
+def _check_workers(workers: Any) -> int:
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
+    return workers
+
+
+def _die_with_parent(parent: int) -> None:
+    """Pool worker initializer: ask Linux to SIGKILL this worker when its parent dies, so that a
+    killed trainer leaves no workers (nor, once they are gone, multiprocessing's resource tracker)."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
+        if os.getppid() != parent:  # the parent died before prctl took effect
+            os._exit(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle, once
 
 
 def make_executor(kind: str = "pool", workers: int = 2, **kwargs: Any) -> SerialExecutor:

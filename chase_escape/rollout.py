@@ -15,6 +15,9 @@ object with ``reset(rng)`` and ``act(obs, info) -> (v, omega)``), or ``None`` fo
 from __future__ import annotations
 
 import math
+import numbers
+import signal
+import threading
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
@@ -23,8 +26,9 @@ import numpy as np
 
 from . import scripted
 from .env import CHASER, ESCAPEE, ChaseEscapeEnv
-from .escapees import make_escapee
-from .policies import MLPPolicy
+from .escapees import TRUSTED_ESCAPEES, NamedEscapee, make_escapee
+from .policies import load_policy
+from .world import SIM_TIMESTEP
 
 
 class Transition(NamedTuple):
@@ -59,6 +63,8 @@ class Episode:
     mean_heading_error: float
     escapee: str = ""
     trajectory: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    #: ``(count, sum, sum of squares)`` of the chaser's observations, with ``obs_stats=True``.
+    obs_stats: tuple[int, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def outcome(self) -> str:
@@ -69,6 +75,7 @@ class Episode:
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d.pop("trajectory")
+        d.pop("obs_stats")
         d["outcome"] = self.outcome
         return d
 
@@ -78,7 +85,7 @@ class ChaserActor:
 
     def __init__(self, spec: Any) -> None:
         if isinstance(spec, str) and spec.startswith("mlp:"):
-            spec = MLPPolicy.load(spec[4:], role="chaser")
+            spec = load_policy(spec[4:], role="chaser")
         if spec == "stand":
             spec = scripted.stand_action
         elif spec == "pursuit":
@@ -90,25 +97,73 @@ class ChaserActor:
         self.policy: Callable[[np.ndarray], np.ndarray] = spec
         self.name = repr(spec)
 
+    @property
+    def stateful(self) -> bool:
+        """Whether the policy keeps episode state (it has ``reset()``, e.g. a :class:`GaitPolicy`)."""
+        return callable(getattr(self.policy, "reset", None))
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        if self.stateful:
+            self.policy.reset(rng)
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         return np.asarray(self.policy(obs), dtype=np.float64)
 
 
-class EscapeeActor:
-    """Adapts an escapee policy's twist ``(v, omega)`` to the env's normalised action."""
+#: Seconds an escapee's ``act`` may take before the episode is stopped with an error naming it.
+ESCAPEE_TIMEOUT = 10.0
 
-    def __init__(self, spec: Any, env: ChaseEscapeEnv) -> None:
+
+class EscapeeActor:
+    """Adapts an escapee policy's twist ``(v, omega)`` to the env's normalised action.
+
+    What ``act`` returns is checked (two real numbers; anything else is a ``TypeError`` that names
+    the escapee), and an ``act`` of a user's policy that runs longer than ``timeout`` seconds is
+    stopped with a ``TimeoutError`` naming it (``SIGALRM``, in the main thread of a process, which
+    is where the executors run episodes; ``None`` turns it off). The built-in escapees are trusted
+    and not timed.
+    """
+
+    def __init__(self, spec: Any, env: ChaseEscapeEnv, timeout: float | None = ESCAPEE_TIMEOUT) -> None:
         self.name = getattr(spec, "name", None) or (spec if isinstance(spec, str) else type(spec).__name__)
         self.policy = make_escapee("static" if spec is None else spec)
         limits = env.escapee.config
         self.scale = np.array([1.0 / limits.max_speed, 1.0 / limits.max_turn_rate])
+        if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"escapee timeout: expected a positive number of seconds or None, got {timeout!r}")
+        inner = self.policy.policy if isinstance(self.policy, NamedEscapee) else self.policy
+        self.timeout = None if isinstance(inner, TRUSTED_ESCAPEES) else timeout
 
     def reset(self, rng: np.random.Generator) -> None:
         self.policy.reset(rng)
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        v, omega = self.policy.act(obs, info)
+        if self.timeout is not None and threading.current_thread() is threading.main_thread():
+            out = self._timed_act(obs, info)
+        else:
+            out = self.policy.act(obs, info)
+        try:
+            v, omega = out
+            if not (isinstance(v, numbers.Real) and isinstance(omega, numbers.Real)):
+                raise TypeError
+        except (TypeError, ValueError):
+            raise TypeError(
+                f"escapee {self.name!r}: act(observation, info) must return a twist (v, omega) of two real "
+                f"numbers (m/s, rad/s), got {out!r}"
+            ) from None
         return np.array((v, omega), dtype=np.float64) * self.scale
+
+    def _timed_act(self, obs: np.ndarray, info: dict[str, Any]) -> Any:
+        def expire(signum: int, frame: Any) -> None:
+            raise TimeoutError(f"escapee {self.name!r}: act() did not return within {self.timeout:g} s")
+
+        previous = signal.signal(signal.SIGALRM, expire)
+        signal.setitimer(signal.ITIMER_REAL, self.timeout)
+        try:
+            return self.policy.act(obs, info)
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
 
 
 def escapee_rng(seed: int | None) -> np.random.Generator:
@@ -127,8 +182,27 @@ def play(
 ) -> Iterator[Transition]:
     """Yield the transitions of one episode; the chaser's reward includes the symmetry term."""
     actor = chaser if isinstance(chaser, ChaserActor) else ChaserActor(chaser)
+    if symmetry_weight and actor.stateful:
+        raise ValueError(
+            f"symmetry_weight={symmetry_weight}: the symmetry term queries the chaser policy twice per step, "
+            f"which a policy with episode state ({actor.name}) does not allow; use symmetry_weight=0"
+        )
+    want, got = getattr(actor.policy, "obs_dim", None), env.observation_space(CHASER).shape[0]
+    if want is not None and want != got:
+        saved = getattr(actor.policy, "metadata", {}).get("robot", "?")
+        raise ValueError(
+            f"chaser policy: expects {want}-D observations (saved for robot {saved!r}), but this env's chaser "
+            f"{env.chaser_config.name!r} observes {got}-D; evaluate it with chaser={saved!r}"
+        )
+    control_dt = getattr(actor.policy, "control_dt", None)
+    if control_dt is not None and not math.isclose(control_dt, env.dt):
+        raise ValueError(
+            f"chaser policy: its gait runs at control_dt={control_dt} s, but this env steps {env.dt} s "
+            f"(action_repeat={env.action_repeat}); use action_repeat={round(control_dt / SIM_TIMESTEP)}"
+        )
     e_actor = escapee if isinstance(escapee, EscapeeActor) else EscapeeActor(escapee, env)
     obs, infos = env.reset(seed=seed, options=options)
+    actor.reset(None if seed is None else np.random.default_rng([int(seed), 3]))
     e_actor.reset(escapee_rng(seed))
     state = env.state() if with_state else None
     while env.agents:
@@ -162,16 +236,24 @@ def rollout(
     symmetry_weight: float = 0.0,
     record: bool = False,
     on_step: Callable[[Transition], Any] | None = None,
+    obs_stats: bool = False,
+    escapee_timeout: float | None = ESCAPEE_TIMEOUT,
 ) -> Episode:
-    """Run one episode and summarise it; ``on_step`` sees every transition, ``record`` keeps poses."""
+    """Run one episode and summarise it; ``on_step`` sees every transition, ``record`` keeps poses,
+    ``obs_stats`` sums the chaser's observations (for ARS-style normalisation), ``escapee_timeout``
+    bounds each ``act`` of a user's escapee (see :class:`EscapeeActor`)."""
     returns = {CHASER: 0.0, ESCAPEE: 0.0}
     n = catches = 0
     first_catch = fall = None
     sums = [0.0, 0.0, 0.0, 0.0]  # distance, speed, |heading error|, symmetry
     traj: dict[str, list] = {"chaser_pose": [], "escapee_pose": [], "distance": []}
     escaped = False
-    e_actor = EscapeeActor(escapee, env)
+    e_actor = EscapeeActor(escapee, env, escapee_timeout)
+    obs_sum = obs_sq = None
     for tr in play(env, chaser, e_actor, seed, options, symmetry_weight):
+        if obs_stats:  # the observations the policy acted on
+            o = np.asarray(tr.obs[CHASER], dtype=np.float64)
+            obs_sum, obs_sq = (o.copy(), o * o) if obs_sum is None else (obs_sum + o, obs_sq + o * o)
         n += 1
         info = tr.infos[CHASER]
         returns[CHASER] += tr.rewards[CHASER]
@@ -208,4 +290,5 @@ def rollout(
         mean_heading_error=sums[2] / m,
         escapee=e_actor.name,
         trajectory={k: np.asarray(v) for k, v in traj.items()} if record else None,
+        obs_stats=(n, obs_sum, obs_sq) if obs_stats and n else None,
     )

@@ -17,7 +17,7 @@ import gymnasium as gym
 
 from .env import CHASER, ESCAPEE, ChaseEscapeEnv
 from .evaluation import resolve_escapee
-from .rollout import ChaserActor, EscapeeActor, escapee_rng
+from .rollout import ESCAPEE_TIMEOUT, ChaserActor, EscapeeActor, escapee_rng
 
 
 class ChaserEnv(gym.Env):
@@ -26,16 +26,23 @@ class ChaserEnv(gym.Env):
     Args:
         escapee: a name, ``"mlp:<path>"``, a policy object, or a list of them (one per episode).
         scenario: defaults to ``"learned"``, where the escapee policy moves the dot-bot.
+        escapee_timeout: seconds one ``act`` of a user's escapee may take (``None``: no limit).
     """
 
     metadata = ChaseEscapeEnv.metadata
 
-    def __init__(self, escapee: Any | Sequence[Any] = "static", scenario: Any = "learned", **env_kwargs: Any):
+    def __init__(
+        self,
+        escapee: Any | Sequence[Any] = "static",
+        scenario: Any = "learned",
+        escapee_timeout: float | None = ESCAPEE_TIMEOUT,
+        **env_kwargs: Any,
+    ):
         self.game = ChaseEscapeEnv(scenario=scenario, **env_kwargs)
         specs = list(escapee) if isinstance(escapee, (list, tuple)) else [escapee]
         if not specs:
             raise ValueError("ChaserEnv: expected at least one escapee, got an empty list")
-        self.escapees = [EscapeeActor(resolve_escapee(s), self.game) for s in specs]
+        self.escapees = [EscapeeActor(resolve_escapee(s), self.game, escapee_timeout) for s in specs]
         if not self.game.scenario.escapee_acts and any(a.name != "static" for a in self.escapees):
             raise ValueError(
                 f"ChaserEnv: scenario {self.game.scenario.name!r} keeps the escapee still, so escapee "

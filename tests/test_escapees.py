@@ -110,9 +110,11 @@ def test_registered_names_work_from_the_cli(plugin_dir, name):
 def test_unknown_and_duplicate_names():
     with pytest.raises(ValueError, match=r"unknown escapee 'nope'; known: \[.*'static'.*\]"):
         make_escapee("nope")
-    with pytest.raises(ValueError, match="already registered; pass overwrite=True"):
+    with pytest.raises(ValueError, match="is built in; register yours under another name"):
         register_escapee("static", lambda: None)
     register_escapee("tmp_escapee", chase_escape.escapees.StaticEscapee)
+    with pytest.raises(ValueError, match="already registered; pass overwrite=True"):
+        register_escapee("tmp_escapee", lambda: None)
     register_escapee("tmp_escapee", chase_escape.escapees.FleeEscapee, overwrite=True)
     assert isinstance(make_escapee("tmp_escapee"), chase_escape.escapees.FleeEscapee)
     unregister_escapee("tmp_escapee")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import tempfile
 import threading
 import time
 
@@ -119,3 +120,71 @@ def test_ray_starts_on_a_fresh_machine(tmp_path, order):
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.strip().splitlines()[-1] == "SAME"
+
+
+_CLUSTER_SCRIPT = """
+import sys
+import numpy as np
+from chase_escape import MLPPolicy, evaluate
+from chase_escape.executors import RayExecutor, SerialExecutor
+
+env = {"chaser": "unicycle", "scenario": "learned", "max_steps": 200}
+chaser = MLPPolicy.random(5, 2, np.random.default_rng(0), scale=0.5)
+serial = evaluate(env, chaser, ["flee", "circle"], episodes=6, executor=SerialExecutor())
+ex = RayExecutor(address=sys.argv[1], workers=2)
+try:
+    nodes = len([n for n in ex._ray.nodes() if n["Alive"]])
+    got = evaluate(env, chaser, ["flee", "circle"], episodes=6, executor=ex)
+finally:
+    ex.close()
+print(nodes, [e.returns for e in got.episodes] == [e.returns for e in serial.episodes])
+"""
+
+
+def test_evaluate_and_the_cli_trainer_join_a_two_node_ray_cluster(tmp_path):
+    """`ray start --head` plus a second local node, as a user would start them (fresh HOME, Ray's
+    default token auth); `evaluate` joins by address and `chase-escape train` by RAY_ADDRESS."""
+    import shutil
+    import socket
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    ray_cli = Path(sys.executable).with_name("ray")
+    if not ray_cli.exists():
+        ray_cli = shutil.which("ray")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    home = tmp_path / "home"
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")} | {"HOME": str(home)}
+    address = f"127.0.0.1:{port}"
+    temp = tempfile.mkdtemp(prefix="ce-cl-")  # short: Ray's socket paths must fit in 107 bytes
+
+    def ray(*args):
+        return subprocess.run([str(ray_cli), *args], env=env, capture_output=True, text=True, timeout=180)
+
+    try:
+        token = ray("get-auth-token", "--generate")  # Ray 2.61 refuses to start a head without one
+        assert token.returncode == 0, token.stderr[-2000:]
+        head = ray("start", "--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false",
+                   f"--temp-dir={temp}", "--disable-usage-stats")  # fmt: skip
+        assert head.returncode == 0, head.stderr[-2000:]
+        node = ray("start", f"--address={address}", "--num-cpus=1", "--disable-usage-stats")
+        assert node.returncode == 0, node.stderr[-2000:]
+        proc = subprocess.run([sys.executable, "-c", _CLUSTER_SCRIPT, address], env=env, capture_output=True,
+                              text=True, timeout=240)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert proc.stdout.split()[-2:] == ["2", "True"]  # two nodes; the same episodes as serial
+        out = tmp_path / "run"
+        train = subprocess.run(
+            [sys.executable, "-m", "chase_escape.cli", "train", "--preset", "smoke", "--out", str(out),
+             "--set", "executor=ray", "--no-report"],
+            env=env | {"RAY_ADDRESS": address}, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert train.returncode == 0, train.stderr[-3000:]
+        assert (out / "chaser.npz").exists()
+    finally:
+        ray("stop", "--force")
+        shutil.rmtree(temp, ignore_errors=True)

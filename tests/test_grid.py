@@ -31,3 +31,14 @@ def test_grid_search_through_the_pool(tmp_path):
     with ProcessExecutor(workers=1) as pool:  # finished trials are read back, not trained again
         again = grid_search("matd3", grid, tmp_path / "g", pool, base=BASE)
     assert again == rows
+
+
+def test_a_new_grid_in_the_same_folder_trains_its_own_trials(tmp_path):
+    from chase_escape.executors import SerialExecutor
+
+    base = [*BASE, "episodes=2"]
+    first = grid_search("matd3", {"actor_lr": ["0.01"]}, tmp_path / "g", SerialExecutor(), base=base)
+    second = grid_search("matd3", {"actor_lr": ["0.0001"]}, tmp_path / "g", SerialExecutor(), base=base)
+    assert [r["actor_lr"] for r in second] == ["0.0001"]
+    assert first[0]["run"] != second[0]["run"]
+    assert len(list((tmp_path / "g").glob("trial_*"))) == 2

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from baselines.adversarial import plan_stages
-from baselines.base import make_algorithm
+from baselines.base import RunError, make_algorithm
 from baselines.cmaes import CMAES
 from baselines.config import CMAESConfig
 from baselines.presets import preset
@@ -76,10 +76,16 @@ def _train_cmd(out, *extra):
             "--set", "chase_iterations=8,8", "--set", "escape_iterations=4", "--no-report", *extra]  # fmt: skip
 
 
-def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
+LEVERS = ("--set", "obs_norm=true", "--set", "mirrored=true", "--set", "action_repeat=2", "--set", "mean_lr=0.8")
+GAIT = ("--set", "chaser=laikago", "--set", "policy=gait", "--set", "symmetry_weight=0", "--set", "max_steps=30",
+        "--set", "fall_penalty=1", *LEVERS)  # fmt: skip
+
+
+@pytest.mark.parametrize("options", [(), LEVERS, GAIT], ids=["paper-options", "learning-speed-options", "laikago-gait"])
+def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path, options):
     full, killed = tmp_path / "full", tmp_path / "killed"
-    subprocess.run(_train_cmd(full), check=True, capture_output=True, timeout=300)
-    proc = subprocess.Popen(_train_cmd(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(_train_cmd(full, *options), check=True, capture_output=True, timeout=300)
+    proc = subprocess.Popen(_train_cmd(killed, *options), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline:  # kill mid-run, once a few iterations are checkpointed
         log = killed / "metrics.jsonl"
@@ -90,11 +96,13 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
     proc.wait()
     partial = len(_history(killed))
     assert 0 < partial < len(_history(full)), "the kill should land mid-run"
-    subprocess.run(_train_cmd(killed, "--resume"), check=True, capture_output=True, timeout=300)
+    subprocess.run(_train_cmd(killed, *options, "--resume"), check=True, capture_output=True, timeout=300)
     assert _history(killed) == _history(full)
-    a = MLPPolicy.load(full / "chaser.npz").get_params()
-    b = MLPPolicy.load(killed / "chaser.npz").get_params()
-    assert np.array_equal(a, b)
+    a, b = MLPPolicy.load(full / "chaser.npz"), MLPPolicy.load(killed / "chaser.npz")
+    assert np.array_equal(a.get_params(), b.get_params())
+    assert (a.obs_mean is not None) == bool(options)
+    if options:
+        assert np.array_equal(a.obs_std, b.obs_std)
 
 
 def test_stopping_and_resuming_in_process_is_exact(tmp_path):
@@ -104,6 +112,7 @@ def test_stopping_and_resuming_in_process_is_exact(tmp_path):
     parts = make_algorithm("cmaes-adversarial", cfg, tmp_path / "parts")
     assert parts.train(max_iterations=4) is False
     assert parts.train(callback=lambda row: row["iteration"] < 1) is False  # the callback stops it
+    parts.close()  # a trainer owns its folder until it is closed
     again = make_algorithm("cmaes-adversarial", cfg, tmp_path / "parts", resume=True)
     assert again.train() is True
     assert _history(tmp_path / "parts") == _history(tmp_path / "whole")
@@ -111,13 +120,16 @@ def test_stopping_and_resuming_in_process_is_exact(tmp_path):
 
 def test_run_folder_guards(tmp_path):
     cfg = preset("smoke")
-    make_algorithm("cmaes-cone", cfg, tmp_path / "r").train(max_iterations=1)
-    with pytest.raises(FileExistsError, match="pass --resume"):
+    first = make_algorithm("cmaes-cone", cfg, tmp_path / "r")
+    first.train(max_iterations=1)
+    first.close()
+    with pytest.raises(RunError, match="pass --resume"):
         make_algorithm("cmaes-cone", cfg, tmp_path / "r")
-    with pytest.raises(ValueError, match="another algo or config"):
+    with pytest.raises(RunError, match="another config"):
         make_algorithm("cmaes-cone", cfg.override(["seed=5"]), tmp_path / "r", resume=True)
-    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+    with pytest.raises(RunError, match="no checkpoint"):
         make_algorithm("cmaes-cone", cfg, tmp_path / "nothing", resume=True)
+    assert not (tmp_path / "nothing").exists()
 
 
 def test_config_overrides_parse_by_type():
