@@ -115,7 +115,7 @@ class CMAESTrainer:
             else:
                 self.state = TrainState(rng=np.random.default_rng(config.seed), chaser_params=np.zeros(0), algo=algo,
                                         obs_rms=RunningMeanStd(self.obs_dim) if config.obs_norm else None)  # fmt: skip
-                self.state.chaser_params = np.zeros(self.chaser_policy().num_params)
+                self.state.chaser_params = self._chaser(None).get_params()  # zeros, sized for the policy class
                 self.state.ensemble = [Adversary(name, None, config.d_min, 0) for name in names]
             self.logger = RunLogger(self.run_dir)
             self.logger.rewrite(self.state.log)
@@ -125,18 +125,19 @@ class CMAESTrainer:
 
     # --- policies ------------------------------------------------------------------------------
     def chaser_policy(self, params: np.ndarray | None = None) -> MLPPolicy | GaitPolicy:
-        """The chaser with ``params`` (default: the current mean) and the current observation
-        statistics; an empty ``params`` gives the zero policy of the configured class."""
+        """The chaser with ``params`` (default: the current mean) and the run's observation statistics."""
+        return self._chaser(self.state.chaser_params if params is None else params)
+
+    def _chaser(self, params: np.ndarray | None) -> MLPPolicy | GaitPolicy:
+        """A chaser of the configured class (``params=None``: all zeros)."""
         c = self.cfg
-        params = self.state.chaser_params if params is None else params
-        params = params if len(params) else None
         meta = {"robot": c.chaser, "role": "chaser", "d_min": c.d_min, "algo": self.algo,
                 "action_repeat": c.action_repeat}  # fmt: skip
         if c.policy == "gait":
             policy = GaitPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta, SIM_TIMESTEP * c.action_repeat)
         else:
             policy = MLPPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta)
-        rms = getattr(self.state, "obs_rms", None)
+        rms = self.state.obs_rms
         if rms is not None and rms.count:
             policy.set_normalizer(rms.mean, rms.std)
         return policy

@@ -12,6 +12,7 @@ An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import pickle
@@ -121,10 +122,14 @@ def _read_run_json(run_dir: Path) -> dict[str, Any] | None:
 
 
 def _same_run(saved_config: dict[str, Any], config: Any) -> bool:
-    """Whether a saved config is ``config`` up to the fields a resume may change."""
-    now = json.loads(config.to_json())
-    drop = set(RESUME_MAY_CHANGE)
-    return {k: v for k, v in saved_config.items() if k not in drop} == {k: v for k, v in now.items() if k not in drop}
+    """Whether a saved config is ``config`` up to the fields a resume may change (fields added to
+    the config class since the run was saved take their defaults, as when it was trained)."""
+    try:
+        saved = type(config).from_json(json.dumps(saved_config))
+    except (TypeError, ValueError, KeyError):  # another algorithm's config, or a newer one
+        return False
+    movable = {f: getattr(config, f) for f in RESUME_MAY_CHANGE if hasattr(config, f)}
+    return dataclasses.replace(saved, **movable) == config
 
 
 def load_checkpoint(path: Path, expected: type, algo: str) -> Any:

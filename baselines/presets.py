@@ -1,11 +1,13 @@
 """Named configurations.
 
 - ``paper``: every number as in the paper (Laikago; days on 2 cores).
-- ``small``: a Laikago run that learns on a 2-core machine in a few hours: population 32, one
-  rollout per candidate, 3000-step episodes (shorter ones were too short to learn from a fall in
-  our feasibility runs), 150 / 100 / 100 chaser iterations, 4 escapees per generation (2 held
-  out), and no symmetry term: with w3 = 0.0005 the population learned to fall at once (a fall ends
-  the style penalties; measured: 100 % falls from iteration 25 on, see docs/results.md).
+- ``small``: Algorithm 1 on the Laikago in about an hour on 2 cores, with what the
+  learning-speed benchmark selected (docs/training.md, docs/results.md): the paper's MLP at
+  125 Hz (``action_repeat=4``, the PD loop still at 500 Hz) over 6-s episodes
+  (``max_steps=750``), and a fall penalty of 2 (without it every configuration we measured
+  settled on lunging at the first target and falling), population 32 with one rollout per
+  candidate, 150 / 80 / 80 chaser iterations, 15 iterations for each of 4 escapees per
+  generation (2 held out), and no symmetry term (w3 = 0.0005 made the population fall at once).
 - ``demo``: the README's main job: Algorithm 1 in full (3 generations, learned escapees, held-out
   set) on the unicycle chaser, about 5 minutes on 2 cores.
 - ``smoke``: seconds, for tests.
@@ -20,14 +22,16 @@ from .config import CMAESConfig
 PRESETS: dict[str, CMAESConfig] = {
     "paper": CMAESConfig(),
     "small": CMAESConfig(
-        chase_iterations=(150, 100, 100),
-        escape_iterations=30,
+        chase_iterations=(150, 80, 80),
+        escape_iterations=15,
         escapees_per_generation=4,
         heldout_per_generation=2,
         chaser_popsize=32,
         escapee_popsize=16,
         chase_rollouts=1,
-        max_steps=3000,
+        max_steps=750,
+        action_repeat=4,
+        fall_penalty=2.0,
         symmetry_weight=0.0,
         eval_every=10,
         eval_episodes=10,

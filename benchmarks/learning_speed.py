@@ -154,13 +154,15 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (ax1, ax3, ax2) = plt.subplots(1, 3, figsize=(17, 4.5))
     names = sorted({r["name"] for r in results}, key=[r["name"] for r in results].index)
     colours = dict(zip(names, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 3))
     for r in results:
         t = [p["minutes"] for p in r["points"]]
         label = f"{r['name']} (seed {r['seed']})"
         ax1.plot(t, [p["zigzag_catches"] for p in r["points"]], color=colours[r["name"]], label=label,
+                 linestyle="-" if r["seed"] == results[0]["seed"] else "--")  # fmt: skip
+        ax3.plot(t, [p["zigzag_fall_rate"] for p in r["points"]], color=colours[r["name"]], label=label,
                  linestyle="-" if r["seed"] == results[0]["seed"] else "--")  # fmt: skip
         ax2.plot(t, [p["sine_catch_rate"] for p in r["points"]], color=colours[r["name"]], label=label,
                  linestyle="-" if r["seed"] == results[0]["seed"] else "--")  # fmt: skip
@@ -172,6 +174,8 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     ax1.axhline(4, color="grey", linewidth=0.8)
     ax1.set(xlabel="training wall-clock (min, 2 cores)", ylabel="static-zigzag catches in 6 s (mean of 10)",
             title="M1 (square) and M2 (star) on held-out seeds")  # fmt: skip
+    ax3.set(xlabel="training wall-clock (min, 2 cores)", ylabel="static-zigzag episodes that fell (%)",
+            title="falls (10 held-out seeds)")  # fmt: skip
     ax2.set(xlabel="training wall-clock (min, 2 cores)", ylabel="sine-curve catch rate (%)",
             title="M3: turning (20 sine curves)")  # fmt: skip
     ax2.legend(fontsize=7, loc="upper left")

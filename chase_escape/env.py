@@ -29,6 +29,7 @@ changes. See ``docs/env.md`` for the full reference.
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from typing import Any
 
@@ -98,8 +99,7 @@ class ChaseEscapeEnv(ParallelEnv):
             raise ValueError(f"render_mode: expected None, 'rgb_array' or 'human', got {render_mode!r}")
         if int(action_repeat) < 1:
             raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
-        if max_steps is not None and (isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1):
-            raise ValueError(f"max_steps: expected an integer >= 1 (env steps) or None, got {max_steps!r}")
+        max_steps = _check_max_steps(max_steps)
         render_size = _check_render_size(render_size)
         self.chaser_config = chaser_config(chaser)
         self.scenario = scenario_config(scenario)
@@ -374,6 +374,13 @@ def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray
     if not np.isfinite(arr).all():
         raise ValueError(f"{agent}: expected finite action values, got {arr.tolist()}")
     return np.minimum(np.maximum(arr, -1.0), 1.0)
+
+
+def _check_max_steps(value: Any) -> int | None:
+    whole = isinstance(value, (numbers.Integral, float)) and not isinstance(value, bool) and float(value).is_integer()
+    if value is not None and not (whole and value >= 1):
+        raise ValueError(f"max_steps: expected an integer >= 1 (env steps) or None, got {value!r}")
+    return None if value is None else int(value)
 
 
 def _check_render_size(size: Any) -> tuple[int, int]:

@@ -28,6 +28,7 @@ the mode after the import: that is what broke Ray 2.61 (``AuthenticationError``)
 
 from __future__ import annotations
 
+import numbers
 import os
 import sys
 import tempfile
@@ -298,9 +299,9 @@ def _ray_temp_dir(temp_dir: str | Path | None) -> Path:
 
 
 def _check_workers(workers: Any) -> int:
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
-    return workers
+    return int(workers)
 
 
 def _die_with_parent(parent: int) -> None:
@@ -308,7 +309,6 @@ def _die_with_parent(parent: int) -> None:
     killed trainer leaves no workers (nor, once they are gone, multiprocessing's resource tracker)."""
     import ctypes
     import signal
-    import sys
 
     if sys.platform.startswith("linux"):
         try:

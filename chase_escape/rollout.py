@@ -182,6 +182,27 @@ def play(
 ) -> Iterator[Transition]:
     """Yield the transitions of one episode; the chaser's reward includes the symmetry term."""
     actor = chaser if isinstance(chaser, ChaserActor) else ChaserActor(chaser)
+    _check_chaser_fits(actor, env, symmetry_weight)
+    e_actor = escapee if isinstance(escapee, EscapeeActor) else EscapeeActor(escapee, env)
+    obs, infos = env.reset(seed=seed, options=options)
+    actor.reset(None if seed is None else np.random.default_rng([int(seed), 3]))
+    e_actor.reset(escapee_rng(seed))
+    state = env.state() if with_state else None
+    while env.agents:
+        a_chaser = actor.act(obs[CHASER])
+        actions = {CHASER: a_chaser, ESCAPEE: e_actor.act(obs[ESCAPEE], infos[ESCAPEE])}
+        sym = symmetry_penalty(env, actor.policy, obs[CHASER], a_chaser) if symmetry_weight else 0.0
+        next_obs, rewards, terms, truncs, infos = env.step(actions)
+        if symmetry_weight:
+            rewards[CHASER] -= symmetry_weight * sym
+            infos[CHASER]["reward_symmetry"] = -symmetry_weight * sym
+        next_state = env.state() if with_state else None
+        yield Transition(obs, actions, rewards, next_obs, terms, truncs, infos, state, next_state)
+        obs, state = next_obs, next_state
+
+
+def _check_chaser_fits(actor: ChaserActor, env: ChaseEscapeEnv, symmetry_weight: float) -> None:
+    """Refuse, before the episode starts, a chaser policy made for another robot or control rate."""
     if symmetry_weight and actor.stateful:
         raise ValueError(
             f"symmetry_weight={symmetry_weight}: the symmetry term queries the chaser policy twice per step, "
@@ -200,22 +221,6 @@ def play(
             f"chaser policy: its gait runs at control_dt={control_dt} s, but this env steps {env.dt} s "
             f"(action_repeat={env.action_repeat}); use action_repeat={round(control_dt / SIM_TIMESTEP)}"
         )
-    e_actor = escapee if isinstance(escapee, EscapeeActor) else EscapeeActor(escapee, env)
-    obs, infos = env.reset(seed=seed, options=options)
-    actor.reset(None if seed is None else np.random.default_rng([int(seed), 3]))
-    e_actor.reset(escapee_rng(seed))
-    state = env.state() if with_state else None
-    while env.agents:
-        a_chaser = actor.act(obs[CHASER])
-        actions = {CHASER: a_chaser, ESCAPEE: e_actor.act(obs[ESCAPEE], infos[ESCAPEE])}
-        sym = symmetry_penalty(env, actor.policy, obs[CHASER], a_chaser) if symmetry_weight else 0.0
-        next_obs, rewards, terms, truncs, infos = env.step(actions)
-        if symmetry_weight:
-            rewards[CHASER] -= symmetry_weight * sym
-            infos[CHASER]["reward_symmetry"] = -symmetry_weight * sym
-        next_state = env.state() if with_state else None
-        yield Transition(obs, actions, rewards, next_obs, terms, truncs, infos, state, next_state)
-        obs, state = next_obs, next_state
 
 
 def symmetry_penalty(env: ChaseEscapeEnv, policy: Callable, obs: np.ndarray, action: np.ndarray) -> float:

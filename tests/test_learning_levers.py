@@ -189,3 +189,26 @@ def test_gait_normalised_mirrored_laikago_run_resumes_exactly(tmp_path):
     np.testing.assert_array_equal(a.get_params(), b.get_params())
     np.testing.assert_array_equal(a.obs_std, b.obs_std)
     assert whole.state.obs_rms.count == sum(r["steps"] for r in _rows(tmp_path / "whole"))
+
+
+# --- the benchmark ------------------------------------------------------------------------------
+def test_learning_speed_benchmark_runs_end_to_end_and_tabulates(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "learning_speed.py"
+    args = [sys.executable, str(script), "--preset", "smoke", "--budget-minutes", "0.02", "--eval-minutes", "0.01",
+            "--zigzag-episodes", "2", "--sine-episodes", "2", "--workers", "1", "--out", str(tmp_path),
+            "--config", "plain", "--config", "normed", "obs_norm=true", "mirrored=true"]  # fmt: skip
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("| plain") or line.startswith("| normed")]
+    assert len(rows) == 2
+    saved = json.loads((tmp_path / "learning_speed.json").read_text())
+    assert [r["name"] for r in saved["results"]] == ["plain", "normed"]
+    assert all(len(r["points"]) >= 2 and r["points"][-1]["steps"] > 0 for r in saved["results"])
+    assert (tmp_path / "learning_speed.png").stat().st_size > 0
+    again = subprocess.run([sys.executable, str(script), "--from", str(tmp_path / "learning_speed.json"),
+                            "--out", str(tmp_path / "again")], capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert again.returncode == 0 and "| normed |" in again.stdout
