@@ -235,4 +235,4 @@ BUILTIN_ESCAPEES: dict[str, Callable[..., Any]] = {
     "flee": FleeEscapee,
     "circle": CircleEscapee,
 }
-TRUSTED_ESCAPEES = (StaticEscapee, RandomEscapee, FleeEscapee, CircleEscapee, MLPEscapee)
+TRUSTED_ESCAPEES = (*BUILTIN_ESCAPEES.values(), MLPEscapee)

@@ -174,7 +174,7 @@ class MLPPolicy:
             raise FileNotFoundError(f"{path}: no such policy file") from None
         except Exception as exc:  # noqa: BLE001 - a damaged or foreign file, whatever numpy raises
             raise ValueError(
-                f"{path}: not a policy saved by chase_escape ({type(exc).__name__}); expected an .npz "
+                f"{path}: not a policy saved by chase_escape ({type(exc).__name__}: {exc}); expected an .npz "
                 "written by MLPPolicy.save"
             ) from None
         found = {"obs_dim": policy.obs_dim, "act_dim": policy.act_dim, **policy.metadata}
