@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -243,7 +244,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         hint = f"; the last checkpoint is kept, continue with: {_resume_command()}" if args.command == "train" else ""
         print(f"chase-escape: interrupted{hint}", file=sys.stderr)
-        return 130
+        sys.stdout.flush()
+        sys.stderr.flush()
+        # Skip interpreter shutdown: it joins concurrent.futures' threads, which an interrupt can
+        # leave waiting forever. Checkpoints are already on disk; the lock and any worker go with us.
+        os._exit(130)
     except SystemExit:
         raise
     except Exception as exc:  # noqa: BLE001 - one line for the user; --debug for the traceback

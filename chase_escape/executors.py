@@ -32,6 +32,7 @@ import numbers
 import os
 import sys
 import tempfile
+import time
 import warnings
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
@@ -195,10 +196,19 @@ class ProcessExecutor(SerialExecutor):
             self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = None
 
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+    def close(self, timeout: float = 10.0) -> None:
+        """Stop the workers: they get ``timeout`` seconds to exit, then are killed, so that closing
+        after an interrupt (when a worker or the pool's own bookkeeping may hang) cannot hang."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + timeout
+        for proc in procs:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
 
 
 class _RayWorker:
