@@ -180,12 +180,9 @@ class ProcessExecutor(SerialExecutor):
     def terminate(self) -> None:
         """Kill the workers now (their running tasks are lost) and drop the pool."""
         pool, self._pool = self._pool, None
-        if pool is None:
-            return
-        for proc in list((getattr(pool, "_processes", None) or {}).values()):
-            if proc.is_alive():
-                proc.kill()
-        pool.shutdown(wait=False, cancel_futures=True)
+        if pool is not None:
+            _kill_workers(pool, list((getattr(pool, "_processes", None) or {}).values()))
+            pool.shutdown(wait=False, cancel_futures=True)
 
     def _restart(self) -> None:
         self.restarts += 1
@@ -207,8 +204,19 @@ class ProcessExecutor(SerialExecutor):
         deadline = time.monotonic() + timeout
         for proc in procs:
             proc.join(max(0.0, deadline - time.monotonic()))
-            if proc.is_alive():
-                proc.kill()
+        _kill_workers(pool, [proc for proc in procs if proc.is_alive()])
+
+
+def _kill_workers(pool: ProcessPoolExecutor, procs: list) -> None:
+    """SIGKILL ``procs``. Tasks still queued for them would block the pool's queue feeder thread
+    on a pipe nobody reads, and the interpreter's exit joins that thread (seen: a test run that
+    never exited), so the queue is told not to be joined."""
+    for proc in procs:
+        if proc.is_alive():
+            proc.kill()
+    queue = getattr(pool, "_call_queue", None)
+    if procs and queue is not None:
+        queue.cancel_join_thread()
 
 
 class _RayWorker:
