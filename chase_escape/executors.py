@@ -181,7 +181,7 @@ class ProcessExecutor(SerialExecutor):
         """Kill the workers now (their running tasks are lost) and drop the pool."""
         pool, self._pool = self._pool, None
         if pool is not None:
-            _kill_workers(pool, list((getattr(pool, "_processes", None) or {}).values()))
+            _kill_workers(pool)
             pool.shutdown(wait=False, cancel_futures=True)
 
     def _restart(self) -> None:
@@ -189,9 +189,7 @@ class ProcessExecutor(SerialExecutor):
         if self.restarts > self.max_restarts:
             raise RuntimeError(f"ProcessExecutor: workers died {self.restarts} times; giving up")
         warnings.warn("ProcessExecutor: a worker died; restarting the pool and re-running its tasks", stacklevel=3)
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = None
+        self.terminate()
 
     def close(self, timeout: float = 10.0) -> None:
         """Stop the workers: they get ``timeout`` seconds to exit, then are killed, so that closing
@@ -204,18 +202,20 @@ class ProcessExecutor(SerialExecutor):
         deadline = time.monotonic() + timeout
         for proc in procs:
             proc.join(max(0.0, deadline - time.monotonic()))
-        _kill_workers(pool, [proc for proc in procs if proc.is_alive()])
+        if any(proc.is_alive() for proc in procs):
+            _kill_workers(pool)
 
 
-def _kill_workers(pool: ProcessPoolExecutor, procs: list) -> None:
-    """SIGKILL ``procs``. Tasks still queued for them would block the pool's queue feeder thread
-    on a pipe nobody reads, and the interpreter's exit joins that thread (seen: a test run that
-    never exited), so the queue is told not to be joined."""
-    for proc in procs:
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGKILL the pool's live workers. Tasks still queued for dead workers would block the pool's
+    queue feeder thread on a pipe nobody reads, and the interpreter's exit joins that thread
+    (seen: a test run that never exited after a worker was killed), so the queue is told not to
+    be joined."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
         if proc.is_alive():
             proc.kill()
     queue = getattr(pool, "_call_queue", None)
-    if procs and queue is not None:
+    if queue is not None:
         queue.cancel_join_thread()
 
 
