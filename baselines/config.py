@@ -110,7 +110,8 @@ class CMAESConfig(ConfigMixin):
         self.check_minimums(
             {"generations": 1, "chase_iterations": 1, "escape_iterations": 1, "escapees_per_generation": 1,
              "chaser_popsize": 2, "escapee_popsize": 2, "chase_rollouts": 1, "escape_rollouts": 1, "max_steps": 1,
-             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "fall_penalty": 0},
+             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "fall_penalty": 0, "action_repeat": 1,
+             "solver_iterations": 1},
             positive=("sigma0", "d_min"),
         )  # fmt: skip
         check_executor(self.executor)
@@ -134,8 +135,6 @@ class CMAESConfig(ConfigMixin):
             raise ValueError(f"chaser_popsize: mirrored sampling needs an even population, got {self.chaser_popsize}")
         if not 0 < self.mean_lr <= 1:
             raise ValueError(f"mean_lr: expected a learning rate in (0, 1], got {self.mean_lr}")
-        if self.action_repeat < 1 or self.solver_iterations < 1:
-            raise ValueError("action_repeat, solver_iterations: expected integers >= 1")
 
 
 def check_executor(kind: str) -> None:
