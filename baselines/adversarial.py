@@ -218,7 +218,9 @@ class CMAESTrainer:
     def _chase_iteration(self, stage: Stage) -> dict[str, Any]:
         s, c = self.state, self.cfg
         if s.chaser_cma is None:  # warm start from the previous generation's mean
-            s.chaser_cma = CMAES(s.chaser_params, c.sigma0, c.chaser_popsize, int(s.rng.integers(2**31)),
+            # A learned gait sits in a narrow basin: sigma0 around it makes the whole population fall.
+            sigma = c.warm_sigma0 if stage.generation > 1 and c.warm_sigma0 > 0 else c.sigma0
+            s.chaser_cma = CMAES(s.chaser_params, sigma, c.chaser_popsize, int(s.rng.integers(2**31)),
                                  c.diagonal, c.mirrored, c.mean_lr)  # fmt: skip
         opponents = self._chase_opponents(stage)
         pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]

@@ -74,6 +74,8 @@ class CMAESConfig(ConfigMixin):
     chaser_popsize: int = _f(256, "CMA-ES population of the chaser")
     escapee_popsize: int = _f(256, "CMA-ES population of each escapee")
     sigma0: float = _f(0.1, "CMA-ES initial step size")
+    warm_sigma0: float = _f(0.0, "CMA-ES initial step size of the chase stages warm-started from a previous "
+                                 "generation's chaser (0: sigma0, the paper's restart)")
     diagonal: bool = _f(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
     chase_rollouts: int = _f(8, "rollouts per chaser candidate, each against a sampled adversary")
     escape_rollouts: int = _f(1, "rollouts per escapee candidate")
@@ -111,7 +113,7 @@ class CMAESConfig(ConfigMixin):
             {"generations": 1, "chase_iterations": 1, "escape_iterations": 1, "escapees_per_generation": 1,
              "chaser_popsize": 2, "escapee_popsize": 2, "chase_rollouts": 1, "escape_rollouts": 1, "max_steps": 1,
              "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "fall_penalty": 0, "action_repeat": 1,
-             "solver_iterations": 1},
+             "solver_iterations": 1, "warm_sigma0": 0},
             positive=("sigma0", "d_min"),
         )  # fmt: skip
         check_executor(self.executor)

@@ -89,12 +89,29 @@ def test_mean_learning_rate_scales_the_mean_step():
 
 def test_new_config_fields_are_checked_before_any_folder_exists(tmp_path):
     cases = {"policy=tree": "policy", "policy=gait": "drives the Laikago", "mean_lr=0": "mean_lr",
-             "mirrored=true,chaser_popsize=7": "even population", "action_repeat=0": "action_repeat"}  # fmt: skip
+             "mirrored=true,chaser_popsize=7": "even population", "action_repeat=0": "action_repeat",
+             "warm_sigma0=-1": "warm_sigma0"}  # fmt: skip
     for assignment, message in cases.items():
         with pytest.raises(ValueError, match=message):
             preset("smoke").override(assignment.split(","))
     with pytest.raises(ValueError, match="symmetry_weight"):
         CMAESConfig(policy="gait", symmetry_weight=0.1)
+
+
+# --- the warm-started generations' step size ----------------------------------------------------
+@pytest.mark.parametrize("warm_sigma0, expected", [(0.0, 0.1), (0.01, 0.01)])
+def test_later_generations_restart_cma_at_warm_sigma0(tmp_path, warm_sigma0, expected):
+    cfg = preset("smoke", warm_sigma0=warm_sigma0, sigma0=0.1)
+    trainer = make_algorithm("cmaes-adversarial", cfg, tmp_path / "run")
+    first_stages = cfg.chase_iterations[0] + cfg.escape_iterations
+    trainer.train(max_iterations=first_stages)  # generation 1 and its escape stage, no more
+    assert trainer.state.stage == 2 and trainer.state.chaser_cma is None
+    gen1_sigma = [r["sigma"] for r in trainer.state.log if r["kind"] == "chase"]
+    trainer.train(max_iterations=1)
+    trainer.close()
+    # one tell moves sigma by a bounded factor (pycma's cumulative step-size adaptation), far below 10x
+    assert gen1_sigma[0] == pytest.approx(0.1, rel=0.5)
+    assert trainer.state.log[-1]["sigma"] == pytest.approx(expected, rel=0.5)
 
 
 # --- action repeat -------------------------------------------------------------------------------
