@@ -6,6 +6,6 @@ the hand-designed-environment baselines. Needs the ``baselines`` extra (cma, tqd
 
 from __future__ import annotations
 
-from .base import ALGORITHMS, make_algorithm
+from .algorithms import ALGORITHMS, default_config, make_algorithm
 
-__all__ = ["ALGORITHMS", "make_algorithm"]
+__all__ = ["ALGORITHMS", "default_config", "make_algorithm"]

@@ -160,7 +160,9 @@ class CMAESTrainer:
         }
 
     # --- env keywords --------------------------------------------------------------------------
-    def _chase_opponents(self, stage: Stage) -> list[Adversary]:
+    def chase_opponents(self, stage: Stage) -> list[Adversary]:
+        """The adversaries a chase stage plays: pi_a^0 in a still-target scenario, else the ensemble
+        (``cmaes-single``: its newest trained member)."""
         s = self.state
         if stage.scenario != "learned":  # a still target: generation 1 and the hand-designed baselines
             return s.ensemble[:1]
@@ -222,7 +224,7 @@ class CMAESTrainer:
             sigma = c.warm_sigma0 if stage.generation > 1 and c.warm_sigma0 > 0 else c.sigma0
             s.chaser_cma = CMAES(s.chaser_params, sigma, c.chaser_popsize, int(s.rng.integers(2**31)),
                                  c.diagonal, c.mirrored, c.mean_lr)  # fmt: skip
-        opponents = self._chase_opponents(stage)
+        opponents = self.chase_opponents(stage)
         pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]
         env_kw = self.cfg.env_kwargs(stage.scenario, "chase")
         t_cma = time.perf_counter()

@@ -1,4 +1,5 @@
-"""The algorithm contract every trainer follows, and the registry ``chase-escape train`` reads.
+"""The algorithm contract every trainer follows, and the run folder they share (lock, run.json,
+checkpoint loading); the registry of algorithms is :mod:`baselines.algorithms`.
 
 An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers:
 
@@ -151,62 +152,3 @@ def load_checkpoint(path: Path, expected: type, algo: str) -> Any:
     if saved_algo and saved_algo != algo:
         raise RunError(f"{path}: a {saved_algo} checkpoint, but this run is {algo}")
     return state
-
-
-def _cmaes(name: str):
-    def build(config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
-        from .adversarial import CMAESTrainer
-
-        return CMAESTrainer(name, config, run_dir, resume=resume)
-
-    return build
-
-
-def _matd3(name: str):
-    def build(config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
-        from .matd3 import MATD3Trainer
-
-        return MATD3Trainer(name, config, run_dir, resume=resume)
-
-    return build
-
-
-def _sb3(name: str):
-    def build(config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
-        from .sb3 import SB3Trainer
-
-        return SB3Trainer(name, config, run_dir, resume=resume)
-
-    return build
-
-
-CMAES_ALGORITHMS = ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag")
-ACTOR_CRITIC_ALGORITHMS = ("maddpg", "matd3")
-SB3_ALGORITHMS = ("sb3-ppo", "sb3-sac")
-ALGORITHMS: dict[str, Callable[..., Algorithm]] = {
-    **{name: _cmaes(name) for name in CMAES_ALGORITHMS},
-    **{name: _matd3(name) for name in ACTOR_CRITIC_ALGORITHMS},
-    **{name: _sb3(name) for name in SB3_ALGORITHMS},
-}
-
-
-def default_config(name: str, preset: str = "demo") -> Any:
-    """The config an algorithm starts from: a CMA-ES preset, MATD3's defaults (MADDPG's settings
-    for ``maddpg``) or SB3's; ``--set`` then overrides fields."""
-    if name in SB3_ALGORITHMS:
-        from .sb3 import SB3Config
-
-        return SB3Config()
-    if name in ACTOR_CRITIC_ALGORITHMS:
-        from .matd3 import config_for
-
-        return config_for(name)
-    from .presets import preset as cmaes_preset
-
-    return cmaes_preset(preset)
-
-
-def make_algorithm(name: str, config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
-    if name not in ALGORITHMS:
-        raise ValueError(f"--algo: expected one of {sorted(ALGORITHMS)}, got {name!r}")
-    return ALGORITHMS[name](config, run_dir, resume=resume)

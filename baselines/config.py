@@ -74,8 +74,11 @@ class CMAESConfig(ConfigMixin):
     chaser_popsize: int = _f(256, "CMA-ES population of the chaser")
     escapee_popsize: int = _f(256, "CMA-ES population of each escapee")
     sigma0: float = _f(0.1, "CMA-ES initial step size")
-    warm_sigma0: float = _f(0.0, "CMA-ES initial step size of the chase stages warm-started from a previous "
-                                 "generation's chaser (0: sigma0, the paper's restart)")
+    warm_sigma0: float = _f(
+        0.0,
+        "CMA-ES initial step size of the chase stages warm-started from a previous "
+        "generation's chaser (0: sigma0, the paper's restart)",
+    )
     diagonal: bool = _f(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
     chase_rollouts: int = _f(8, "rollouts per chaser candidate, each against a sampled adversary")
     escape_rollouts: int = _f(1, "rollouts per escapee candidate")

@@ -23,7 +23,7 @@ from typing import Any
 
 from chase_escape.checkpoint import atomic_write_bytes
 
-from .base import default_config, make_algorithm
+from .algorithms import algorithm, default_config, make_algorithm
 
 
 def grid_points(grid: dict[str, list[str]]) -> list[list[str]]:
@@ -61,9 +61,15 @@ def run_trial(job: tuple[str, str, list[str], str]) -> dict[str, Any]:
 
 
 def grid_search(
-    algo: str, grid: dict[str, list[str]], out: str | Path, executor: Any, base: list[str] = (), preset: str = "demo"
+    algo: str,
+    grid: dict[str, list[str]],
+    out: str | Path,
+    executor: Any,
+    base: list[str] = (),
+    preset: str | None = None,
 ) -> list[dict[str, Any]]:
     out = Path(out)
+    preset = preset or algorithm(algo).default_preset  # a trial's folder names the preset it used
     points = grid_points(grid)
     jobs = [(algo, preset, [*base, *p], str(out / trial_folder(algo, preset, [*base, *p]))) for p in points]
     trials = executor.call(run_trial, jobs)

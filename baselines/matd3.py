@@ -28,10 +28,11 @@ import torch
 from torch import nn
 
 from chase_escape.checkpoint import atomic_write_bytes
-from chase_escape.env import CHASER, ESCAPEE, ChaseEscapeEnv
+from chase_escape.env import ChaseEscapeEnv
 from chase_escape.escapees import make_escapee
 from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
+from chase_escape.records import CHASER, ESCAPEE
 from chase_escape.rollout import Transition, play
 
 from .base import load_checkpoint, open_run_dir

@@ -16,7 +16,8 @@ from chase_escape.evaluation import evaluate
 from chase_escape.executors import make_executor
 from chase_escape.metrics import format_summary
 
-from .config import CMAESConfig
+from .algorithms import read_run
+from .base import RunError
 from .plots import learning_curve
 
 
@@ -25,25 +26,36 @@ def run_escapees(run_dir: Path, folder: str) -> list[str]:
 
 
 def evaluate_run(run_dir: str | Path, episodes: int = 20, executor: Any = None, seed: int = 0) -> dict[str, Any]:
-    """Evaluate a run's chaser against its training ensemble and its held-out adversaries."""
+    """Evaluate a run's chaser, reading only its folder, for every algorithm: a CMA-ES run against its
+    training ensemble and its held-out adversaries (and a hand-designed run in its own scenario), a
+    MADDPG / MATD3 run against its learned escapee (or the escapee it trained against), an SB3 run
+    against its training escapees."""
     run_dir = Path(run_dir)
-    run = json.loads((run_dir / "run.json").read_text())
-    cfg = CMAESConfig.from_json(json.dumps(run["config"]))
-    chaser = f"mlp:{run_dir / 'chaser.npz'}"
-    sets = {"ensemble": ["static", *run_escapees(run_dir, "ensemble")], "heldout": run_escapees(run_dir, "heldout")}
+    spec, cfg = read_run(run_dir)
+    chaser = run_dir / "chaser.npz"
+    if not chaser.exists():
+        raise RunError(f"{run_dir}: no chaser.npz yet (a run writes it at its first checkpoint or stop)")
+    chaser_spec = f"mlp:{chaser}"
+    if spec.family == "cmaes":
+        sets = {"ensemble": ["static", *run_escapees(run_dir, "ensemble")], "heldout": run_escapees(run_dir, "heldout")}
+        jobs = [(name, cfg.env_kwargs("learned", "chase"), escapees, cfg.symmetry_weight)
+                for name, escapees in sets.items() if escapees]  # fmt: skip
+        baseline = spec.name.removeprefix("cmaes-")
+        if baseline in ("cone", "circular", "zigzag"):
+            jobs.append((baseline, cfg.env_kwargs(baseline, "chase"), None, 0.0))
+    elif spec.family == "actor-critic":
+        learned = run_dir / "escapee.npz"
+        escapee = f"mlp:{learned}" if cfg.escapee_learns and learned.exists() else cfg.escapee
+        jobs = [("escapee", cfg.env_kwargs(), escapee, 0.0)]
+    else:
+        jobs = [("escapees", cfg.env_kwargs(), list(cfg.escapees), 0.0)]
     results: dict[str, Any] = {}
     own = executor is None
-    executor = executor or make_executor(cfg.executor, workers=cfg.workers)
+    executor = executor or make_executor(getattr(cfg, "executor", "pool"), workers=getattr(cfg, "workers", 2))
     try:
-        for name, escapees in sets.items():
-            if escapees:
-                ev = evaluate(cfg.env_kwargs("learned", "chase"), chaser, escapees, episodes, seed, executor,
-                              symmetry_weight=cfg.symmetry_weight)  # fmt: skip
-                results[name] = ev.summary
-        baseline = run["algo"].removeprefix("cmaes-")
-        if baseline in ("cone", "circular", "zigzag"):
-            ev = evaluate(cfg.env_kwargs(baseline, "chase"), chaser, None, episodes, seed, executor)
-            results[baseline] = ev.summary
+        for name, env_kwargs, escapees, symmetry_weight in jobs:
+            ev = evaluate(env_kwargs, chaser_spec, escapees, episodes, seed, executor, symmetry_weight=symmetry_weight)
+            results[name] = ev.summary
     finally:
         if own:
             executor.close()

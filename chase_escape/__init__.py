@@ -9,32 +9,82 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from pettingzoo.utils.conversions import parallel_to_aec
-
-from . import geometry, scripted
-from .env import CHASER, ESCAPEE, ChaseEscapeEnv
-from .escapees import EscapeePolicy, list_escapees, make_escapee, register_escapee, unregister_escapee
-from .evaluation import Evaluation, evaluate
-from .policies import GaitPolicy, MLPPolicy, load_policy
-from .render import record_episode, save_video
-from .robots import DotBotConfig, LaikagoConfig, UnicycleConfig
-from .rollout import Episode, Transition, play, rollout
-from .scenarios import SCENARIOS, Circular, Cone, Learned, Sine, StaticZigzag, Zigzag
-from .wrappers import ChaserEnv, EscapeeEnv
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+# The public names load their modules on first use (PEP 562), so that importing a pure module such
+# as ``chase_escape.rewards`` or ``chase_escape.metrics`` loads no simulator, PettingZoo or Gymnasium.
+_LAZY = {
+    "CHASER": "records", "ESCAPEE": "records", "Episode": "records", "Transition": "records",
+    "ChaseEscapeEnv": "env",
+    "EscapeePolicy": "escapees", "list_escapees": "escapees", "make_escapee": "escapees",
+    "register_escapee": "escapees", "unregister_escapee": "escapees",
+    "Evaluation": "evaluation", "evaluate": "evaluation",
+    "GaitPolicy": "policies", "MLPPolicy": "policies", "load_policy": "policies",
+    "record_episode": "video", "save_video": "video",
+    "DotBotConfig": "robots", "LaikagoConfig": "robots", "UnicycleConfig": "robots",
+    "play": "rollout", "rollout": "rollout",
+    "SCENARIOS": "scenarios", "Circular": "scenarios", "Cone": "scenarios", "Learned": "scenarios",
+    "Sine": "scenarios", "StaticZigzag": "scenarios", "Zigzag": "scenarios",
+    "ChaserEnv": "wrappers", "EscapeeEnv": "wrappers",
+}  # fmt: skip
+_SUBMODULES = ("geometry", "scripted")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value  # later lookups skip this function
+        return value
+    raise AttributeError(f"module 'chase_escape' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
+
+if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
+    from .env import ChaseEscapeEnv
 
 
 def parallel_env(**kwargs: Any) -> ChaseEscapeEnv:
     """The PettingZoo ``ParallelEnv``; keywords as :class:`ChaseEscapeEnv`."""
+    from .env import ChaseEscapeEnv
+
     return ChaseEscapeEnv(**kwargs)
 
 
 def env(**kwargs: Any):
     """The AEC view, through PettingZoo's own ``parallel_to_aec`` conversion."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    from .env import ChaseEscapeEnv
+
     return parallel_to_aec(ChaseEscapeEnv(**kwargs))
+
+
+class _Package(types.ModuleType):
+    """Two public functions share their name with a submodule: ``chase_escape.env`` (the AEC
+    factory above, as PettingZoo envs have it) and ``chase_escape.rollout`` (the function of the
+    module of that name). Importing such a submodule, which happens lazily and at any time, sets
+    the package attribute to the module; keep the function there instead (the submodules stay in
+    ``sys.modules`` for ``from chase_escape.env import ...``)."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in ("env", "rollout") and isinstance(value, types.ModuleType):
+            if name == "env":
+                return
+            value = value.rollout
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

@@ -30,15 +30,17 @@ import signal
 import sys
 from pathlib import Path
 
+from baselines.algorithms import ALGORITHMS
+from baselines.base import RunError
+
 from . import parallel_env, record_episode
 from .escapees import list_escapees
 from .robots import CHASERS
 from .scenarios import SCENARIOS
 
-# The trainers live in the optional `baselines` package; their names are listed here so that
-# `--help` works without it.
-ALGOS = ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag",
-         "maddpg", "matd3", "sb3-ppo", "sb3-sac")  # fmt: skip
+# The registry imports no trainer (no torch, no cma), so `--help` lists the algorithms without them.
+ALGOS = tuple(ALGORITHMS)
+PRESET_HELP = "a named config of the algorithm: CMA-ES paper, small, demo (default), smoke; others: default"
 
 
 def _env_args(cmd: argparse.ArgumentParser, scenario: str) -> None:
@@ -50,14 +52,14 @@ def _demo(args: argparse.Namespace) -> int:
     env = parallel_env(chaser=args.chaser, scenario=args.scenario, render_mode="rgb_array")
     chaser = "pursuit" if args.chaser == "unicycle" else "stand"
     path = record_episode(env, chaser, args.out, seed=args.seed, frame_every=args.frame_every)
-    print(f"{env._ended}; catches: {env.catches}; video: {path}")
+    print(f"{env.end_reason}; catches: {env.catches}; video: {path}")
     env.close()
     return 0
 
 
 def _baselines():
     try:
-        import baselines.base
+        import baselines.algorithms
         import baselines.grid
         import baselines.report
     except ImportError as exc:
@@ -69,7 +71,7 @@ def _train(args: argparse.Namespace) -> int:
     bl = _baselines()
     for module in args.imports:
         importlib.import_module(module)
-    cfg = bl.base.default_config(args.algo, args.preset)
+    cfg = bl.algorithms.default_config(args.algo, args.preset)
     if args.list_fields:
         print(cfg.help_text())
         return 0
@@ -77,7 +79,7 @@ def _train(args: argparse.Namespace) -> int:
     cfg = cfg.override([f"{k}={v}" for k, v in shortcuts.items() if v is not None] + args.set)
     if args.max_iterations is not None and args.max_iterations < 1:
         raise ValueError(f"--max-iterations: expected an integer >= 1, got {args.max_iterations}")
-    trainer = bl.base.make_algorithm(args.algo, cfg, args.out, resume=args.resume)
+    trainer = bl.algorithms.make_algorithm(args.algo, cfg, args.out, resume=args.resume)
     try:
         finished = trainer.train(max_iterations=args.max_iterations)
         if not finished:
@@ -189,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train a chaser (and escapees): extra 'baselines'")
     tr.add_argument("--algo", default="cmaes-adversarial", choices=ALGOS)
-    tr.add_argument("--preset", default="demo", choices=("paper", "small", "demo", "smoke"), help="CMA-ES presets")
+    tr.add_argument("--preset", help=PRESET_HELP)
     tr.add_argument("--out", default="runs/demo", help="run folder")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
     tr.add_argument("--chaser", choices=sorted(CHASERS), help="override the preset's chaser")
@@ -204,7 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     gr = sub.add_parser("grid", help="hyper-parameter grid search, one training run per point")
     gr.add_argument("--algo", default="matd3", choices=ALGOS)
-    gr.add_argument("--preset", default="demo", choices=("paper", "small", "demo", "smoke"), help="CMA-ES presets")
+    gr.add_argument("--preset", help=PRESET_HELP)
     gr.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2", help="a field and its values")
     gr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="fixed for every trial")
     gr.add_argument("--out", default="runs/grid")
@@ -254,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - one line for the user; --debug for the traceback
         if args.debug:
             raise
-        known = isinstance(exc, (ValueError, OSError)) or type(exc).__name__ == "RunError"
+        known = isinstance(exc, (ValueError, OSError, RunError))
         text = str(exc) if known else f"{type(exc).__name__}: {exc}"
         print(f"chase-escape: error: {text} (--debug shows the traceback)", file=sys.stderr)
         return 2

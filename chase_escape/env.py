@@ -38,15 +38,12 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from . import render as _render
-from .geometry import Pose2D, wrap_angle
-from .rewards import chaser_reward, escapee_reward
-from .robots import DotBot, DotBotConfig, chaser_config
+from .game import MODES, ChaseEscapeGame, GameStep
+from .records import CHASER, ESCAPEE
+from .robots import DotBotConfig, chaser_config
 from .robots.laikago import LaikagoConfig
 from .scenarios import scenario_config
-from .world import SIM_TIMESTEP, World
 
-CHASER, ESCAPEE = "chaser_0", "escapee_0"
-MODES = ("chase", "escape")
 RESET_OPTIONS = ("d_min",)
 
 
@@ -100,27 +97,24 @@ class ChaseEscapeEnv(ParallelEnv):
         if int(action_repeat) < 1:
             raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
         max_steps = _check_max_steps(max_steps)
-        render_size = _check_render_size(render_size)
+        self.render_size = _check_render_size(render_size)
+        fall_penalty = float(fall_penalty)
+        if not (math.isfinite(fall_penalty) and fall_penalty >= 0):
+            raise ValueError(f"fall_penalty: expected a finite number >= 0, got {fall_penalty!r}")
         self.chaser_config = chaser_config(chaser)
         self.scenario = scenario_config(scenario)
-        self.mode = mode
-        self.max_steps = int(max_steps if max_steps is not None else self.scenario.max_steps)
-        self.default_d_min = self.d_min = _check_d_min(d_min)
-        self.catch_bonus = float(catch_bonus)
-        self.pose_weight = float(pose_weight)
-        self.fall_penalty = float(fall_penalty)
-        if not (math.isfinite(self.fall_penalty) and self.fall_penalty >= 0):
-            raise ValueError(f"fall_penalty: expected a finite number >= 0, got {fall_penalty!r}")
-        self.action_repeat = int(action_repeat)
-        self.dt = SIM_TIMESTEP * self.action_repeat
+        self.default_d_min = _check_d_min(d_min)
         self.render_mode = render_mode
-        self.render_size = render_size
-
-        self.world = World(gui=render_mode == "human", num_solver_iterations=num_solver_iterations)
-        self.chaser = self.chaser_config.build(self.world)
-        self.escapee = DotBot(escapee)
-        self._escapee_marker = self.world.add_marker(_render.SPHERE, (0.9, 0.1, 0.1, 1), radius=0.12)
-        self.world.snapshot()
+        # Headless, the robot's visual meshes are never drawn: skip them (most of an env's memory).
+        self.game = ChaseEscapeGame(
+            self.chaser_config, self.scenario, mode, max_steps if max_steps is not None else self.scenario.max_steps,
+            self.default_d_min, catch_bonus, pose_weight, fall_penalty, int(action_repeat), escapee,
+            gui=render_mode == "human", num_solver_iterations=num_solver_iterations, visuals=render_mode is not None,
+        )  # fmt: skip
+        g = self.game
+        self.mode, self.max_steps, self.dt, self.action_repeat = g.mode, g.max_steps, g.dt, g.action_repeat
+        self.catch_bonus, self.pose_weight, self.fall_penalty = g.catch_bonus, g.pose_weight, g.fall_penalty
+        self.world, self.chaser, self.escapee = g.world, g.chaser, g.escapee
 
         self.possible_agents = [CHASER, ESCAPEE]
         self.agents: list[str] = []
@@ -136,6 +130,7 @@ class ChaseEscapeEnv(ParallelEnv):
         self.state_space = spaces.Box(-np.inf, np.inf, (self.chaser.state_dim + 4,), np.float32)
         self._rng: np.random.Generator | None = None
         self._ended: str | None = "reset() has not been called yet"
+        self._trails: tuple[list, list] = ([], [])
 
     # --- PettingZoo API ------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
@@ -151,107 +146,72 @@ class ChaseEscapeEnv(ParallelEnv):
             raise TypeError(f"reset(options=...): expected a dict such as {{'d_min': 0.6}} or None, got {options!r}")
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
-        self.d_min = self.default_d_min
+        d_min = self.default_d_min
         for key, value in (options or {}).items():
             if key == "d_min":
-                self.d_min = _check_d_min(value)
+                d_min = _check_d_min(value)
             else:
                 warnings.warn(f"reset(options=...): unknown key {key!r} ignored; known: {RESET_OPTIONS}", stacklevel=2)
-        self.world.restore(park_body=self.chaser.park())
-        self.chaser.reset()
-        start = self.chaser.pose2d()
-        self._plan = self.scenario.begin(self._rng, start)
-        self.escapee.pose = self._plan.place(start)
-        self.steps = 0
-        self.catches = 0
-        self._has_fallen = False
-        self._d_prev = self._distance(start)
+        first = self.game.reset(self._rng, d_min)
         self.agents = self.possible_agents[:]
         self._ended = None
-        self._trails: tuple[list, list] = ([], [])
+        self._trails = ([], [])
         if self.render_mode is not None:
-            self._record_trails(start)
-        info = self._common_info(start, self._d_prev, self._heading_error(start), False, False, False)
-        info["physics_error"] = False
-        return self._observations(start), {CHASER: dict(info), ESCAPEE: dict(info)}
+            self._record_trails(first)
+        info = first.info()
+        return {CHASER: first.chaser_obs, ESCAPEE: first.escapee_obs}, {CHASER: dict(info), ESCAPEE: dict(info)}
 
     def step(self, actions: dict[str, Any]):
         if self._ended is not None:
             raise RuntimeError(f"step() called but the episode is over ({self._ended}); call reset() first")
         a_chaser, a_escapee = self._check_actions(actions)
-        q_des = self.chaser.desired_angles(a_chaser)
-        acts = self.scenario.escapee_acts
-        v, omega = self.escapee.twist(a_escapee) if acts else (0.0, 0.0)
-        dt = SIM_TIMESTEP
-        for _ in range(self.action_repeat):
-            self.chaser.sim_step(q_des, dt)
-            if acts:
-                self.escapee.step(v, omega, dt)
-            else:
-                self.escapee.pose = self._plan.move(self.escapee.pose, dt)
-        self.steps += 1
-
-        pose = self.chaser.pose2d()
-        d = self._distance(pose)
-        heading_error = self._heading_error(pose)
-        caught = d <= self.d_min
-        fell = self.chaser.fallen()
-        r_chaser, chaser_terms = chaser_reward(
-            self._d_prev, d, heading_error, caught,
-            self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
-            fell and not self._has_fallen, self.fall_penalty,
-        )  # fmt: skip
-        self._has_fallen = self._has_fallen or fell
-        r_escapee, escapee_terms = escapee_reward(self._d_prev, d)
-        escaped = False
-        d_next = d
-        reason = "chaser fell" if fell and self.mode == "chase" else None
-        if caught:
-            self.catches += 1
-            if self.scenario.end_on_catch:
-                reason = reason or "escapee caught"
-            else:  # re-place; the next step's progress starts from the new distance
-                self.escapee.pose = self._plan.place(pose)
-                d_next = self._distance(pose)
-                if self.render_mode is not None:
-                    self._trails[1].append(None)  # no trail line across the jump
-        limit = self.scenario.escape_distance
-        if limit is not None and d > limit:
-            escaped = True
-            reason = reason or "escapee escaped"
-        if reason is None and self.steps >= self.max_steps:
-            reason = "time limit"
-            escaped = escaped or self.scenario.end_on_catch  # not caught in time (paper, sine test)
-        self._d_prev = d_next
-
-        obs = self._observations(pose)
-        physics_error = not math.isfinite(obs[CHASER].sum())  # NaN / inf anywhere (or a float32 overflow)
-        if physics_error:  # a blown-up simulation ends the episode with a clean observation
-            obs[CHASER] = np.nan_to_num(obs[CHASER], nan=0.0, posinf=0.0, neginf=0.0)
-            reason = "physics error"
-            r_chaser = r_escapee = 0.0
-        truncated = reason == "time limit"
-        terminated = reason is not None and not truncated
+        out = self.game.step(a_chaser, a_escapee)
         if self.render_mode is not None:
-            self._record_trails(pose)
-
-        info = self._common_info(pose, d, heading_error, caught, fell, escaped)
-        info["physics_error"] = physics_error
-        rewards = {CHASER: float(r_chaser), ESCAPEE: float(r_escapee)}
+            if out.replaced:
+                self._trails[1].append(None)  # no trail line across the jump
+            self._record_trails(out)
+        info = out.info()
+        obs = {CHASER: out.chaser_obs, ESCAPEE: out.escapee_obs}
+        rewards = {CHASER: out.chaser_reward, ESCAPEE: out.escapee_reward}
+        terminated, truncated = out.terminated, out.truncated
         terms = {CHASER: terminated, ESCAPEE: terminated}
         truncs = {CHASER: truncated, ESCAPEE: truncated}
-        infos = {CHASER: info | chaser_terms, ESCAPEE: info | escapee_terms}
-        if reason is not None:
+        infos = {CHASER: info | out.chaser_terms, ESCAPEE: info | out.escapee_terms}
+        if out.end_reason is not None:
             self.agents = []
-            self._ended = f"{reason} at step {self.steps}"
+            self._ended = f"{out.end_reason} at step {out.step}"
         return obs, rewards, terms, truncs, infos
 
     def state(self) -> np.ndarray:
-        if not hasattr(self, "steps"):
+        if self._ended == "reset() has not been called yet":
             raise RuntimeError("state(): call reset() first; there is no episode yet")
-        e = self.escapee.pose
-        extra = (e.x, e.y, e.yaw, self.steps / self.max_steps)
-        return np.concatenate((self.chaser.state(), extra)).astype(np.float32)
+        return self.game.state()
+
+    # --- the game's state, read-only --------------------------------------------------------------
+    @property
+    def steps(self) -> int:
+        """Env steps taken in this episode."""
+        return self.game.steps
+
+    @property
+    def catches(self) -> int:
+        return self.game.catches
+
+    @property
+    def d_min(self) -> float:
+        """This episode's catch distance (m)."""
+        return self.game.d_min
+
+    @property
+    def end_reason(self) -> str | None:
+        """Why the episode is over (e.g. ``"time limit at step 2000"``), ``None`` while it runs."""
+        return self._ended
+
+    @property
+    def trails(self) -> tuple[list, list]:
+        """The chaser's and the escapee's ground tracks drawn into rgb_array frames (``None`` breaks
+        the escapee's line where it was re-placed); empty without a render mode."""
+        return self._trails
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -264,9 +224,9 @@ class ChaseEscapeEnv(ParallelEnv):
 
     def close(self) -> None:
         """Release the PyBullet client; calling it twice is harmless."""
-        world = getattr(self, "world", None)
-        if world is not None:
-            world.close()
+        game = getattr(self, "game", None)
+        if game is not None:
+            game.close()
         self.agents = []
         self._ended = "the env is closed"
 
@@ -299,40 +259,6 @@ class ChaseEscapeEnv(ParallelEnv):
         return self.chaser.mirror_action(action)
 
     # --- internals -----------------------------------------------------------------------------
-    def _distance(self, chaser: Pose2D) -> float:
-        e = self.escapee.pose
-        return math.hypot(e.x - chaser.x, e.y - chaser.y)
-
-    def _heading_error(self, chaser: Pose2D) -> float:
-        """theta: the angle from the chaser's heading to the direction of the escapee, in [-pi, pi)."""
-        e = self.escapee.pose
-        return wrap_angle(math.atan2(e.y - chaser.y, e.x - chaser.x) - chaser.yaw)
-
-    def _observations(self, chaser: Pose2D) -> dict[str, np.ndarray]:
-        e = self.escapee.pose
-        return {
-            CHASER: self.chaser.observation((e.x, e.y, self.escapee.config.height)),
-            ESCAPEE: np.array(self.escapee.observation(chaser), dtype=np.float32),
-        }
-
-    def _common_info(
-        self, pose: Pose2D, d: float, heading_error: float, caught: bool, fell: bool, escaped: bool
-    ) -> dict[str, Any]:
-        e = self.escapee.pose
-        return {
-            "distance": d,
-            "heading_error": heading_error,
-            "chaser_speed": self.chaser.speed(),
-            "caught": caught,
-            "catches": self.catches,
-            "fell": fell,
-            "escaped": escaped,
-            "d_min": self.d_min,
-            "step": self.steps,
-            "chaser_pose": pose,
-            "escapee_pose": e,
-        }
-
     def _check_actions(self, actions: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         if type(actions) is not dict or len(actions) != 2 or CHASER not in actions or ESCAPEE not in actions:
             if not isinstance(actions, dict):
@@ -348,14 +274,14 @@ class ChaseEscapeEnv(ParallelEnv):
             _check_action(ESCAPEE, actions[ESCAPEE], (2,)),
         )
 
-    def _record_trails(self, pose: Pose2D) -> None:
-        e = self.escapee.pose
-        self._trails[0].append((pose.x, pose.y))
+    def _record_trails(self, out: GameStep) -> None:
+        c, e = out.chaser_pose, out.escapee_pose
+        self._trails[0].append((c.x, c.y))
         self._trails[1].append((e.x, e.y))
 
     def _show_markers(self) -> None:
         self.chaser.show()
-        _render.place_marker(self.world.client, self._escapee_marker, self.escapee.pose, self.escapee.config.height)
+        _render.place_marker(self.world.client, self.game.escapee_marker, self.escapee.pose, self.escapee.config.height)
 
 
 def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:

@@ -228,6 +228,9 @@ class NamedEscapee:
         return self.policy.act(observation, info)
 
 
+#: Seconds an escapee's ``act`` may take before the episode is stopped with an error naming it.
+ESCAPEE_TIMEOUT = 10.0
+
 #: The package's own escapees: always these names (a plugin cannot shadow them), never timed.
 BUILTIN_ESCAPEES: dict[str, Callable[..., Any]] = {
     "static": StaticEscapee,

@@ -12,8 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .env import CHASER, ESCAPEE
-from .rollout import Episode
+from .records import CHASER, ESCAPEE, Episode
 
 
 def summarize(episodes: Sequence[Episode]) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""Frames and videos: PyBullet's TinyRenderer (headless) with both agents' trails drawn on top.
+"""Frames: PyBullet's TinyRenderer (headless) with both agents' trails drawn on top.
 
 TinyRenderer ignores debug lines, so trails are projected into the image with the camera's own
 view and projection matrices and painted into the pixel array.
@@ -8,15 +8,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pybullet as p
 
 from .geometry import Pose2D
 
-SPHERE = p.GEOM_SPHERE
 CHASER_TRAIL = (40, 90, 230)  # blue, as in the paper's Fig. 1
 ESCAPEE_TRAIL = (220, 30, 30)  # red
 TRAIL_HEIGHT = 0.02
@@ -94,47 +91,3 @@ def _draw_polyline(image: np.ndarray, pts: np.ndarray, colour: tuple[int, int, i
             x, y = xy[:, 0] + dx, xy[:, 1] + dy
             ok = (x >= 0) & (x < w) & (y >= 0) & (y < h)
             image[y[ok], x[ok]] = colour
-
-
-def save_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 25) -> Path:
-    """Write frames to ``path``: ``.gif`` via Pillow, ``.mp4`` via imageio-ffmpeg (extra ``video``)."""
-    try:
-        import imageio.v3 as iio
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ImportError("saving videos needs imageio: pip install 'chase_escape[video]'") from exc
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix.lower() == ".gif":
-        iio.imwrite(path, np.stack(frames), duration=1000.0 / fps, loop=0)
-    else:
-        iio.imwrite(path, np.stack(frames), fps=fps)
-    return path
-
-
-def record_episode(
-    env: Any,
-    chaser: Any,
-    path: str | Path,
-    escapee: Any = None,
-    seed: int | None = None,
-    frame_every: int = 10,
-    fps: int | None = None,
-) -> Path:
-    """Play one episode of ``chaser`` against ``escapee`` and save it as a video.
-
-    ``chaser`` / ``escapee`` are anything :func:`chase_escape.rollout` takes (an ``MLPPolicy``,
-    ``"mlp:<path>"``, ``"pursuit"``, a registered escapee name...). ``env`` must have
-    ``render_mode="rgb_array"``. One frame is kept every ``frame_every`` steps; the default ``fps``
-    plays it back in real time.
-    """
-    from .rollout import play
-
-    if getattr(env, "render_mode", None) != "rgb_array":
-        raise ValueError("record_episode: the env needs render_mode='rgb_array'")
-    frames = []
-    for _ in play(env, chaser, escapee, seed=seed):
-        if env.steps == 1 or env.steps % frame_every == 0 or not env.agents:
-            frames.append(env.render())
-    if fps is None:
-        fps = max(1, round(1.0 / (env.dt * frame_every)))
-    return save_video(frames, path, fps=fps)

@@ -19,65 +19,17 @@ import numbers
 import signal
 import threading
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from . import scripted
-from .env import CHASER, ESCAPEE, ChaseEscapeEnv
-from .escapees import TRUSTED_ESCAPEES, NamedEscapee, make_escapee
+from .env import ChaseEscapeEnv
+from .escapees import ESCAPEE_TIMEOUT, TRUSTED_ESCAPEES, NamedEscapee, make_escapee
 from .policies import load_policy
+from .records import CHASER, ESCAPEE, Episode, Transition
+from .robots import DotBotConfig
 from .world import SIM_TIMESTEP
-
-
-class Transition(NamedTuple):
-    """One env step as seen by a learner; ``state`` / ``next_state`` only with ``with_state=True``."""
-
-    obs: dict[str, np.ndarray]
-    actions: dict[str, np.ndarray]
-    rewards: dict[str, float]
-    next_obs: dict[str, np.ndarray]
-    terminations: dict[str, bool]
-    truncations: dict[str, bool]
-    infos: dict[str, dict[str, Any]]
-    state: np.ndarray | None = None
-    next_state: np.ndarray | None = None
-
-
-@dataclass
-class Episode:
-    """One episode; ``outcome`` is ``"catch"`` (caught before any fall), ``"fall"`` or ``"escape"``."""
-
-    seed: int | None
-    returns: dict[str, float]
-    length: int
-    catches: int
-    first_catch_step: int | None
-    fall_step: int | None
-    escaped: bool
-    end_reason: str
-    symmetry_penalty: float
-    mean_distance: float
-    mean_speed: float
-    mean_heading_error: float
-    escapee: str = ""
-    trajectory: dict[str, np.ndarray] | None = field(default=None, repr=False)
-    #: ``(count, sum, sum of squares)`` of the chaser's observations, with ``obs_stats=True``.
-    obs_stats: tuple[int, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
-
-    @property
-    def outcome(self) -> str:
-        if self.first_catch_step is not None and (self.fall_step is None or self.first_catch_step <= self.fall_step):
-            return "catch"
-        return "fall" if self.fall_step is not None else "escape"
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d.pop("trajectory")
-        d.pop("obs_stats")
-        d["outcome"] = self.outcome
-        return d
 
 
 class ChaserActor:
@@ -110,10 +62,6 @@ class ChaserActor:
         return np.asarray(self.policy(obs), dtype=np.float64)
 
 
-#: Seconds an escapee's ``act`` may take before the episode is stopped with an error naming it.
-ESCAPEE_TIMEOUT = 10.0
-
-
 class EscapeeActor:
     """Adapts an escapee policy's twist ``(v, omega)`` to the env's normalised action.
 
@@ -124,10 +72,9 @@ class EscapeeActor:
     and not timed.
     """
 
-    def __init__(self, spec: Any, env: ChaseEscapeEnv, timeout: float | None = ESCAPEE_TIMEOUT) -> None:
-        self.name = getattr(spec, "name", None) or (spec if isinstance(spec, str) else type(spec).__name__)
+    def __init__(self, spec: Any, limits: DotBotConfig, timeout: float | None = ESCAPEE_TIMEOUT) -> None:
+        self.name = escapee_name(spec)
         self.policy = make_escapee("static" if spec is None else spec)
-        limits = env.escapee.config
         self.scale = np.array([1.0 / limits.max_speed, 1.0 / limits.max_turn_rate])
         if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
             raise ValueError(f"escapee timeout: expected a positive number of seconds or None, got {timeout!r}")
@@ -166,6 +113,11 @@ class EscapeeActor:
             signal.signal(signal.SIGALRM, previous)
 
 
+def escapee_name(spec: Any) -> str:
+    """The name an episode records for its escapee spec."""
+    return getattr(spec, "name", None) or (spec if isinstance(spec, str) else type(spec).__name__)
+
+
 def escapee_rng(seed: int | None) -> np.random.Generator:
     """The escapee policy's generator for an episode, derived from (not equal to) the env seed."""
     return np.random.default_rng(None if seed is None else [int(seed), 1])
@@ -183,7 +135,7 @@ def play(
     """Yield the transitions of one episode; the chaser's reward includes the symmetry term."""
     actor = chaser if isinstance(chaser, ChaserActor) else ChaserActor(chaser)
     _check_chaser_fits(actor, env, symmetry_weight)
-    e_actor = escapee if isinstance(escapee, EscapeeActor) else EscapeeActor(escapee, env)
+    e_actor = escapee if isinstance(escapee, EscapeeActor) else EscapeeActor(escapee, env.escapee.config)
     obs, infos = env.reset(seed=seed, options=options)
     actor.reset(None if seed is None else np.random.default_rng([int(seed), 3]))
     e_actor.reset(escapee_rng(seed))
@@ -253,7 +205,7 @@ def rollout(
     sums = [0.0, 0.0, 0.0, 0.0]  # distance, speed, |heading error|, symmetry
     traj: dict[str, list] = {"chaser_pose": [], "escapee_pose": [], "distance": []}
     escaped = False
-    e_actor = EscapeeActor(escapee, env, escapee_timeout)
+    e_actor = EscapeeActor(escapee, env.escapee.config, escapee_timeout)
     obs_sum = obs_sq = None
     for tr in play(env, chaser, e_actor, seed, options, symmetry_weight):
         if obs_stats:  # the observations the policy acted on
@@ -288,7 +240,7 @@ def rollout(
         first_catch_step=first_catch,
         fall_step=fall,
         escaped=escaped,
-        end_reason=env._ended or "",
+        end_reason=env.end_reason or "",
         symmetry_penalty=sums[3],
         mean_distance=sums[0] / m,
         mean_speed=sums[1] / m,

@@ -12,6 +12,7 @@ import pybullet_data
 
 #: PyBullet simulation step (s); the paper's 2000 steps = 4 s.
 SIM_TIMESTEP = 0.002
+SPHERE = p.GEOM_SPHERE
 
 
 class World:

@@ -15,8 +15,9 @@ from typing import Any
 
 import gymnasium as gym
 
-from .env import CHASER, ESCAPEE, ChaseEscapeEnv
+from .env import ChaseEscapeEnv
 from .evaluation import resolve_escapee
+from .records import CHASER, ESCAPEE
 from .rollout import ESCAPEE_TIMEOUT, ChaserActor, EscapeeActor, escapee_rng
 
 
@@ -42,7 +43,7 @@ class ChaserEnv(gym.Env):
         specs = list(escapee) if isinstance(escapee, (list, tuple)) else [escapee]
         if not specs:
             raise ValueError("ChaserEnv: expected at least one escapee, got an empty list")
-        self.escapees = [EscapeeActor(resolve_escapee(s), self.game, escapee_timeout) for s in specs]
+        self.escapees = [EscapeeActor(resolve_escapee(s), self.game.escapee.config, escapee_timeout) for s in specs]
         if not self.game.scenario.escapee_acts and any(a.name != "static" for a in self.escapees):
             raise ValueError(
                 f"ChaserEnv: scenario {self.game.scenario.name!r} keeps the escapee still, so escapee "

@@ -55,6 +55,6 @@ def test_chaser_observation_holds_escapee_in_local_frame(make_env):
     env.reset(seed=0)
     env.chaser.pose = Pose2D(0.0, 0.0, math.pi / 2)  # facing +y
     env.escapee.pose = Pose2D(-1.0, 2.0, 0.0)
-    obs = env._observations(env.chaser.pose2d())["chaser_0"]
+    obs, _ = env.game.observations()
     # 2 m ahead, 1 m to the left (+y in the local frame), same height
     assert obs[2:] == pytest.approx([2.0, 1.0, 0.0], abs=1e-6)

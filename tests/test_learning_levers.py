@@ -10,13 +10,13 @@ import pickle
 import numpy as np
 import pytest
 
-from baselines.base import make_algorithm
+from baselines.algorithms import make_algorithm
 from baselines.cmaes import CMAES
 from baselines.config import CMAESConfig
 from baselines.presets import preset
 from chase_escape import MLPPolicy, rollout
-from chase_escape.env import CHASER, ESCAPEE
 from chase_escape.policies import GaitPolicy, RunningMeanStd, TrotGenerator, load_policy
+from chase_escape.records import CHASER, ESCAPEE
 from chase_escape.rollout import play
 
 

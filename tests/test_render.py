@@ -49,7 +49,7 @@ def test_trail_breaks_at_a_re_placement(make_env):
 
     env = make_env(chaser="unicycle", scenario="cone", render_mode="rgb_array", render_size=(96, 72))
     env.reset(seed=0)
-    env.escapee.pose = Pose2D(0.3, 0.0, 0.0)  # within d_min: caught at the next step
+    env.game.place_escapee(Pose2D(0.3, 0.0, 0.0))  # within d_min: caught at the next step
     env.step({"chaser_0": np.array([-1.0, 0.0]), "escapee_0": np.zeros(2)})
-    assert None in env._trails[1] and None not in env._trails[0]
+    assert None in env.trails[1] and None not in env.trails[0]
     assert env.render().shape == (72, 96, 3)

@@ -34,8 +34,8 @@ def test_escapee_reward():
 def test_env_rewards_follow_eq1_on_a_hand_built_state(make_env):
     env = make_env(chaser="unicycle", scenario="cone", catch_bonus=2.0)
     env.reset(seed=0)
-    env.escapee.pose = Pose2D(3.0, 4.0, 0.0)
-    env._d_prev = 5.0
+    env.game.place_escapee(Pose2D(3.0, 4.0, 0.0))
+    assert env.game.previous_distance == 5.0  # from the unicycle's start at the origin
     _, rew, _, _, info = env.step({"chaser_0": np.array([1.0, 0.0]), **STILL})
     # full speed 3 m/s along +x for 0.002 s
     d = math.hypot(3.0 - 0.006, 4.0)
@@ -59,8 +59,7 @@ def test_laikago_pose_term_uses_commanded_angles(make_env):
 def test_catch_replaces_escapee_in_cone_without_rewarding_the_jump(make_env):
     env = make_env(chaser="unicycle", scenario="cone", d_min=0.5)
     env.reset(seed=1)
-    env.escapee.pose = Pose2D(0.4, 0.0, 0.0)
-    env._d_prev = 0.4
+    env.game.place_escapee(Pose2D(0.4, 0.0, 0.0))
     _, rew, term, trunc, info = env.step({"chaser_0": np.array([-1.0, 0.0]), **STILL})
     assert info["chaser_0"]["caught"] and info["chaser_0"]["catches"] == 1
     assert rew["chaser_0"] == pytest.approx(1.0)  # catch bonus only: no progress, no jump

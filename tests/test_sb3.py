@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.base import default_config, make_algorithm
+from baselines.algorithms import default_config, make_algorithm
 from chase_escape import MLPPolicy, evaluate
 
 

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from baselines.adversarial import plan_stages
-from baselines.base import RunError, make_algorithm
+from baselines.algorithms import make_algorithm
+from baselines.base import RunError
 from baselines.cmaes import CMAES
 from baselines.config import CMAESConfig
 from baselines.presets import preset
@@ -166,7 +167,7 @@ def test_registered_escapees_join_the_training_ensemble(tmp_path):
     names = [a.name for a in trainer.policies()["ensemble"]]
     assert names[:3] == ["static", "flee", "circle"] and len(names) == 4
     stage2 = trainer.stages[2]
-    assert [a.name for a in trainer._chase_opponents(stage2)] == names
-    assert [a.name for a in trainer._chase_opponents(trainer.stages[0])] == ["static"]
+    assert [a.name for a in trainer.chase_opponents(stage2)] == names
+    assert [a.name for a in trainer.chase_opponents(trainer.stages[0])] == ["static"]
     with pytest.raises(ValueError, match="unknown escapee 'nope'"):
         make_algorithm("cmaes-adversarial", cfg.override(["extra_escapees=nope"]), tmp_path / "bad")

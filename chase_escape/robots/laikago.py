@@ -64,8 +64,10 @@ class LaikagoConfig:
     settle_steps: int = 200
     reference_pose: tuple[float, ...] = field(default=tuple(REFERENCE_POSE))
 
-    def build(self, world: World) -> Laikago:
-        return Laikago(world, self)
+    def build(self, world: World, visuals: bool = True) -> Laikago:
+        """The robot in ``world``; ``visuals=False`` skips the URDF's meshes (about 160 MB per client),
+        which only rendering needs; the physics is the same (collision shapes are separate)."""
+        return Laikago(world, self, visuals)
 
 
 class Laikago:
@@ -75,12 +77,13 @@ class Laikago:
     own_obs_dim = 24
     state_dim = 37  # base position 3, quaternion 4, linear 3 and angular 3 velocity, q 12, qdot 12
 
-    def __init__(self, world: World, config: LaikagoConfig) -> None:
+    def __init__(self, world: World, config: LaikagoConfig, visuals: bool = True) -> None:
         self.world = world
         self.config = config
         cid = self.cid = world.client
         self.q_ref = np.asarray(config.reference_pose, dtype=np.float64)
-        self.body = p.loadURDF(URDF, (0, 0, config.start_height), physicsClientId=cid)
+        flags = 0 if visuals else p.URDF_IGNORE_VISUAL_SHAPES
+        self.body = p.loadURDF(URDF, (0, 0, config.start_height), flags=flags, physicsClientId=cid)
         for k, j in enumerate(MOTOR_JOINTS):
             p.changeDynamics(
                 self.body,

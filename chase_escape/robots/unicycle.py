@@ -34,7 +34,7 @@ class UnicycleConfig:
     max_turn_rate: float = 1.5
     height: float = 0.25
 
-    def build(self, world: World) -> Unicycle:
+    def build(self, world: World, visuals: bool = True) -> Unicycle:  # its marker is one small box
         return Unicycle(world, self)
 
 

@@ -1,0 +1,260 @@
+"""The chase-and-escape game itself, on plain arrays: no PettingZoo, no Gymnasium.
+
+:class:`ChaseEscapeGame` owns the PyBullet world, the chaser robot, the escapee dot-bot and the
+scenario's placement plan, and applies the paper's rules (Sec. III): a catch when
+``d_t <= d_min`` (re-placing the escapee by the scenario's rule, or ending the episode in the
+``sine`` test), a fall (ending the episode in ``"chase"`` mode), an escape beyond the scenario's
+``escape_distance``, the time limit, and a physics blow-up. Each step returns a :class:`GameStep`
+with the distance, the outcome flags, the end reason and the reward terms of Eq. 1 and of "Learn
+to Escape" by name. :class:`chase_escape.env.ChaseEscapeEnv` is the thin PettingZoo adapter over it
+(dicts, spaces, input validation), as PettingZoo's ``multiwalker.py`` is over
+``multiwalker_base.py``.
+
+Actions reach the game already checked and inside ``[-1, 1]``; the game does not validate them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .geometry import Pose2D, wrap_angle
+from .rewards import chaser_reward, escapee_reward
+from .robots import DotBot, DotBotConfig
+from .scenarios import ScenarioConfig
+from .world import SIM_TIMESTEP, SPHERE, World
+
+MODES = ("chase", "escape")
+#: Why an episode ended (``GameStep.end_reason``); ``None`` while it goes on.
+END_REASONS = ("chaser fell", "escapee caught", "escapee escaped", "time limit", "physics error")
+
+
+@dataclass(frozen=True)
+class GameStep:
+    """What the game reports after ``reset`` or one ``step``.
+
+    ``distance`` and ``heading_error`` are measured before any re-placement (the catch is scored
+    there); ``replaced`` says the escapee then jumped to a new spot, so ``escapee_pose`` and the
+    observations are already the new ones.
+    """
+
+    chaser_obs: np.ndarray
+    escapee_obs: np.ndarray
+    distance: float
+    heading_error: float
+    chaser_speed: float
+    chaser_pose: Pose2D
+    escapee_pose: Pose2D
+    step: int
+    catches: int
+    d_min: float
+    caught: bool = False
+    fell: bool = False
+    escaped: bool = False
+    replaced: bool = False
+    physics_error: bool = False
+    end_reason: str | None = None
+    chaser_reward: float = 0.0
+    escapee_reward: float = 0.0
+    chaser_terms: dict[str, float] = field(default_factory=dict)
+    escapee_terms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def truncated(self) -> bool:
+        return self.end_reason == "time limit"
+
+    @property
+    def terminated(self) -> bool:
+        return self.end_reason is not None and not self.truncated
+
+    def info(self) -> dict[str, Any]:
+        """The per-step facts every agent's ``info`` carries (reward terms excluded)."""
+        return {
+            "distance": self.distance,
+            "heading_error": self.heading_error,
+            "chaser_speed": self.chaser_speed,
+            "caught": self.caught,
+            "catches": self.catches,
+            "fell": self.fell,
+            "escaped": self.escaped,
+            "d_min": self.d_min,
+            "step": self.step,
+            "chaser_pose": self.chaser_pose,
+            "escapee_pose": self.escapee_pose,
+            "physics_error": self.physics_error,
+        }
+
+
+class ChaseEscapeGame:
+    """The game's state and rules (see the module docstring).
+
+    Args:
+        chaser: a chaser robot config (``LaikagoConfig`` / ``UnicycleConfig``), built in a new world.
+        scenario: a scenario config (:mod:`chase_escape.scenarios`).
+        mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
+        max_steps: episode length in game steps.
+        d_min, catch_bonus, pose_weight, fall_penalty: as :class:`chase_escape.env.ChaseEscapeEnv`.
+        action_repeat: 0.002-s simulation steps per game step.
+        escapee: the dot-bot's numbers.
+        gui: open PyBullet's GUI instead of a headless client.
+        num_solver_iterations: PyBullet solver iterations.
+        visuals: load the robot's visual meshes (needed only to render).
+    """
+
+    def __init__(
+        self,
+        chaser: Any,
+        scenario: ScenarioConfig,
+        mode: str = "chase",
+        max_steps: int = 2000,
+        d_min: float = 0.5,
+        catch_bonus: float = 1.0,
+        pose_weight: float = 0.0005,
+        fall_penalty: float = 0.0,
+        action_repeat: int = 1,
+        escapee: DotBotConfig = DotBotConfig(),
+        gui: bool = False,
+        num_solver_iterations: int = 50,
+        visuals: bool = True,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+        self.scenario, self.mode, self.max_steps = scenario, mode, int(max_steps)
+        self.d_min = float(d_min)
+        self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
+        self.fall_penalty = float(fall_penalty)
+        self.action_repeat = int(action_repeat)
+        self.dt = SIM_TIMESTEP * self.action_repeat
+        self.world = World(gui=gui, num_solver_iterations=num_solver_iterations)
+        self.chaser = chaser.build(self.world, visuals=visuals)
+        self.escapee = DotBot(escapee)
+        self.escapee_marker = self.world.add_marker(SPHERE, (0.9, 0.1, 0.1, 1), radius=0.12)  # shows the dot-bot
+        self.world.snapshot()  # every body is loaded: each reset restores this state
+        self.steps = 0
+        self.catches = 0
+        self._rng: np.random.Generator | None = None
+        self._plan = None
+        self._d_prev = math.nan
+        self._has_fallen = False
+
+    # --- the rules ------------------------------------------------------------------------------
+    def reset(self, rng: np.random.Generator, d_min: float | None = None) -> GameStep:
+        """Start an episode: robot at its start pose, escapee placed by the scenario with ``rng``."""
+        self._rng = rng
+        if d_min is not None:
+            self.d_min = float(d_min)
+        self.world.restore(park_body=self.chaser.park())
+        self.chaser.reset()
+        start = self.chaser.pose2d()
+        self._plan = self.scenario.begin(rng, start)
+        self.escapee.pose = self._plan.place(start)
+        self.steps = 0
+        self.catches = 0
+        self._has_fallen = False
+        self._d_prev = self.distance(start)
+        chaser_obs, escapee_obs = self.observations(start)
+        return GameStep(chaser_obs, escapee_obs, self._d_prev, self.heading_error(start), self.chaser.speed(),
+                        start, self.escapee.pose, 0, 0, self.d_min)  # fmt: skip
+
+    def step(self, chaser_action: np.ndarray, escapee_action: np.ndarray) -> GameStep:
+        """One game step: ``action_repeat`` simulation steps, then catch / fall / escape / time rules."""
+        q_des = self.chaser.desired_angles(chaser_action)
+        acts = self.scenario.escapee_acts
+        v, omega = self.escapee.twist(escapee_action) if acts else (0.0, 0.0)
+        dt = SIM_TIMESTEP
+        for _ in range(self.action_repeat):
+            self.chaser.sim_step(q_des, dt)
+            if acts:
+                self.escapee.step(v, omega, dt)
+            else:
+                self.escapee.pose = self._plan.move(self.escapee.pose, dt)
+        self.steps += 1
+
+        pose = self.chaser.pose2d()
+        d = self.distance(pose)
+        heading_error = self.heading_error(pose)
+        caught = d <= self.d_min
+        fell = self.chaser.fallen()
+        r_chaser, chaser_terms = chaser_reward(
+            self._d_prev, d, heading_error, caught,
+            self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
+            fell and not self._has_fallen, self.fall_penalty,
+        )  # fmt: skip
+        self._has_fallen = self._has_fallen or fell
+        r_escapee, escapee_terms = escapee_reward(self._d_prev, d)
+        escaped = replaced = False
+        d_next = d
+        reason = "chaser fell" if fell and self.mode == "chase" else None
+        if caught:
+            self.catches += 1
+            if self.scenario.end_on_catch:
+                reason = reason or "escapee caught"
+            else:  # re-place; the next step's progress starts from the new distance
+                self.escapee.pose = self._plan.place(pose)
+                d_next = self.distance(pose)
+                replaced = True
+        limit = self.scenario.escape_distance
+        if limit is not None and d > limit:
+            escaped = True
+            reason = reason or "escapee escaped"
+        if reason is None and self.steps >= self.max_steps:
+            reason = "time limit"
+            escaped = escaped or self.scenario.end_on_catch  # not caught in time (paper, sine test)
+        self._d_prev = d_next
+
+        chaser_obs, escapee_obs = self.observations(pose)
+        physics_error = not math.isfinite(chaser_obs.sum())  # NaN / inf anywhere (or a float32 overflow)
+        if physics_error:  # a blown-up simulation ends the episode with a clean observation
+            chaser_obs = np.nan_to_num(chaser_obs, nan=0.0, posinf=0.0, neginf=0.0)
+            reason = "physics error"
+            r_chaser = r_escapee = 0.0
+        return GameStep(
+            chaser_obs, escapee_obs, d, heading_error, self.chaser.speed(), pose, self.escapee.pose,
+            self.steps, self.catches, self.d_min, caught, fell, escaped, replaced, physics_error, reason,
+            float(r_chaser), float(r_escapee), chaser_terms, escapee_terms,
+        )  # fmt: skip
+
+    # --- public views of the state --------------------------------------------------------------
+    def place_escapee(self, pose: Pose2D) -> None:
+        """Put the escapee at ``pose`` (world frame) and measure the next step's progress from there:
+        a hand-built state for tests and scripted set-ups."""
+        self.escapee.pose = pose
+        self._d_prev = self.distance(self.chaser.pose2d())
+
+    @property
+    def previous_distance(self) -> float:
+        """``d_{t-1}``: the distance the next step's progress term starts from."""
+        return self._d_prev
+
+    def distance(self, chaser: Pose2D | None = None) -> float:
+        """Horizontal distance from the chaser's base (or ``chaser``) to the escapee (m)."""
+        chaser = self.chaser.pose2d() if chaser is None else chaser
+        e = self.escapee.pose
+        return math.hypot(e.x - chaser.x, e.y - chaser.y)
+
+    def heading_error(self, chaser: Pose2D | None = None) -> float:
+        """theta: the angle from the chaser's heading to the direction of the escapee, in [-pi, pi)."""
+        chaser = self.chaser.pose2d() if chaser is None else chaser
+        e = self.escapee.pose
+        return wrap_angle(math.atan2(e.y - chaser.y, e.x - chaser.x) - chaser.yaw)
+
+    def observations(self, chaser: Pose2D | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(chaser observation, escapee observation)`` of the current state."""
+        chaser = self.chaser.pose2d() if chaser is None else chaser
+        e = self.escapee.pose
+        return (
+            self.chaser.observation((e.x, e.y, self.escapee.config.height)),
+            np.array(self.escapee.observation(chaser), dtype=np.float32),
+        )
+
+    def state(self) -> np.ndarray:
+        """Chaser state, escapee ``(x, y, yaw)`` and ``step / max_steps``, as float32."""
+        e = self.escapee.pose
+        extra = (e.x, e.y, e.yaw, self.steps / self.max_steps)
+        return np.concatenate((self.chaser.state(), extra)).astype(np.float32)
+
+    def close(self) -> None:
+        self.world.close()

@@ -1,0 +1,65 @@
+"""Agent names and episode records: plain data every module can import without loading a simulator.
+
+:class:`Transition` is one env step as a learner sees it (what ``rollout.play`` yields);
+:class:`Episode` is one whole episode summarised (what ``rollout.rollout`` returns, and the unit
+the executors ship between processes and ``metrics.summarize`` aggregates).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+CHASER, ESCAPEE = "chaser_0", "escapee_0"
+AGENTS = (CHASER, ESCAPEE)
+
+
+class Transition(NamedTuple):
+    """One env step as seen by a learner; ``state`` / ``next_state`` only with ``with_state=True``."""
+
+    obs: dict[str, np.ndarray]
+    actions: dict[str, np.ndarray]
+    rewards: dict[str, float]
+    next_obs: dict[str, np.ndarray]
+    terminations: dict[str, bool]
+    truncations: dict[str, bool]
+    infos: dict[str, dict[str, Any]]
+    state: np.ndarray | None = None
+    next_state: np.ndarray | None = None
+
+
+@dataclass
+class Episode:
+    """One episode; ``outcome`` is ``"catch"`` (caught before any fall), ``"fall"`` or ``"escape"``."""
+
+    seed: int | None
+    returns: dict[str, float]
+    length: int
+    catches: int
+    first_catch_step: int | None
+    fall_step: int | None
+    escaped: bool
+    end_reason: str
+    symmetry_penalty: float
+    mean_distance: float
+    mean_speed: float
+    mean_heading_error: float
+    escapee: str = ""
+    trajectory: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    #: ``(count, sum, sum of squares)`` of the chaser's observations, with ``obs_stats=True``.
+    obs_stats: tuple[int, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+    @property
+    def outcome(self) -> str:
+        if self.first_catch_step is not None and (self.fall_step is None or self.first_catch_step <= self.fall_step):
+            return "catch"
+        return "fall" if self.fall_step is not None else "escape"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d.pop("trajectory")
+        d.pop("obs_stats")
+        d["outcome"] = self.outcome
+        return d

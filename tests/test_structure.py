@@ -1,0 +1,139 @@
+"""The package's shape: no import cycle, pure modules that load no simulator, one algorithm registry
+that the CLI lists, per-algorithm presets, and ``eval --run`` on every algorithm's run folder."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from baselines.algorithms import ALGORITHMS, default_config, make_algorithm
+from chase_escape import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("chase_escape", "baselines")
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path, modules: set[str]) -> set[str]:
+    """Modules of our packages that ``path`` imports anywhere (module level, in functions, under
+    TYPE_CHECKING): every import statement counts."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, *([base] if base else [])])
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+        else:
+            continue
+        for t in targets:
+            while t and t not in modules:  # "chase_escape.robots.laikago.Laikago" -> its module
+                t = t.rpartition(".")[0]
+            if t and t != name:
+                found.add(t)
+    return found
+
+
+def test_no_import_cycle_in_the_packages():
+    files = [p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")]
+    modules = {_module_name(p) for p in files}
+    graph = {_module_name(p): _imports(p, modules) for p in files}
+    # a module imports its package's __init__ implicitly; that edge is part of any real cycle too
+    state: dict[str, int] = {}
+    cycles = []
+
+    def visit(node: str, stack: list[str]) -> None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                cycles.append(stack[stack.index(nxt) :] + [nxt])
+            elif nxt not in state:
+                visit(nxt, stack)
+        stack.pop()
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [])
+    assert graph["chase_escape.env"], "the parser found no import at all: the test would pass vacuously"
+    assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+@pytest.mark.parametrize("module", ["rewards", "metrics", "scenarios", "geometry", "records", "checkpoint"])
+def test_pure_modules_load_no_simulator(module):
+    code = (f"import sys, chase_escape.{module}; "
+            "print([m for m in ('pybullet', 'pettingzoo', 'gymnasium', 'torch') if m in sys.modules])")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_the_game_module_needs_no_pettingzoo():
+    code = "import sys, chase_escape.game; print('pettingzoo' in sys.modules, 'gymnasium' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    assert out.strip() == "False False"
+
+
+def test_the_cli_lists_the_registry_and_every_algorithm_has_its_presets():
+    assert cli.ALGOS == tuple(ALGORITHMS)
+    for name in ALGORITHMS:
+        cfg = default_config(name)
+        assert type(cfg).__name__.endswith("Config")
+    assert default_config("cmaes-adversarial").chaser == "unicycle"  # demo
+    assert default_config("cmaes-adversarial", "small").chaser == "laikago"
+    with pytest.raises(ValueError, match=r"matd3 has the presets \['default'\], got 'small'"):
+        default_config("matd3", "small")
+    with pytest.raises(ValueError, match="cmaes-cone has the presets"):
+        default_config("cmaes-cone", "tiny")
+
+
+def test_train_refuses_a_preset_the_algorithm_does_not_have(tmp_path, capsys):
+    assert cli.main(["train", "--algo", "sb3-ppo", "--preset", "demo", "--out", str(tmp_path / "r")]) == 2
+    assert "sb3-ppo has the presets ['default'], got 'demo'" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def _train_tiny(algo: str, out: Path) -> None:
+    if algo == "cmaes-adversarial":
+        cfg = default_config(algo, "smoke")
+    elif algo == "matd3":
+        cfg = default_config(algo).override(["episodes=3", "max_steps=20", "learning_starts=30", "eval_every=3",
+                                             "eval_episodes=1", "batch_size=16"])  # fmt: skip
+    else:
+        cfg = default_config(algo).override(["total_steps=64", "chunk_steps=64", "eval_episodes=1", "n_envs=1"])
+    trainer = make_algorithm(algo, cfg, out)
+    try:
+        assert trainer.train() is True
+    finally:
+        trainer.close()
+
+
+@pytest.mark.parametrize("algo", ["cmaes-adversarial", "matd3", "sb3-sac"])
+def test_eval_run_works_on_every_algorithms_run(tmp_path, capsys, algo):
+    out = tmp_path / algo
+    _train_tiny(algo, out)
+    capsys.readouterr()
+    assert cli.main(["eval", "--run", str(out), "--episodes", "2"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("-- ") and "catch" in text
+    run = json.loads((out / "run.json").read_text())
+    assert run["algo"] == algo
+
+
+def test_eval_run_on_a_folder_without_a_run_is_one_clear_error(tmp_path, capsys):
+    assert cli.main(["eval", "--run", str(tmp_path)]) == 2
+    assert "no run.json" in capsys.readouterr().err
