@@ -232,7 +232,7 @@ class CMAESTrainer:
         ask_seconds = time.perf_counter() - t_cma
         specs = [self._spec(a) for a in opponents]
         tasks = [EpisodeTask(env_kw, self.chaser_policy(x), specs[a], seed, None, c.symmetry_weight,
-                             obs_stats=c.obs_norm)
+                             obs_stats=c.obs_norm, batched=c.batched)
                  for x in candidates for seed, a in pairs]  # fmt: skip
         t_eval = time.perf_counter()
         episodes = self.executor.map(tasks)
@@ -257,7 +257,7 @@ class CMAESTrainer:
         c = self.cfg
         tasks = evaluation_tasks(self.cfg.env_kwargs(stage.scenario, "chase"), self.chaser_policy(),
                                  [self._spec(a) for a in opponents], c.eval_episodes, EVAL_SEED,
-                                 symmetry_weight=c.symmetry_weight)  # fmt: skip
+                                 symmetry_weight=c.symmetry_weight, batched=c.batched)  # fmt: skip
         summary = summarize(self.executor.map(tasks))
         return {"eval_return_mean": summary["chaser_return_mean"], "eval_return_std": summary["chaser_return_std"],
                 "eval_catch_rate": summary["catch_rate"], "eval_fall_rate": summary["fall_rate"],
@@ -283,7 +283,9 @@ class CMAESTrainer:
             for x in candidates:
                 spec = NamedEscapee(f"gen{stage.generation}_escapee{k}",
                                     MLPEscapee(self.escapee_policy(x, d_min, stage.generation)))  # fmt: skip
-                tasks += [EpisodeTask(env_kw, chaser, spec, seed, {"d_min": d_min}) for seed in seeds]
+                tasks += [
+                    EpisodeTask(env_kw, chaser, spec, seed, {"d_min": d_min}, batched=c.batched) for seed in seeds
+                ]
         episodes = self.executor.map(tasks)
         returns = np.array([e.returns["escapee_0"] for e in episodes])
         per_escapee, i = [], 0

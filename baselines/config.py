@@ -94,6 +94,11 @@ class CMAESConfig(ConfigMixin):
     eval_episodes: int = _f(20, "episodes per evaluation of the CMA mean")
     executor: str = _f("pool", "serial, pool or ray")
     workers: int = _f(2, "pool / Ray workers")
+    batched: bool = _f(
+        True,
+        "kinematic chasers: step each worker's episodes as one array batch "
+        "(chase_escape.batched; returns equal to ~1e-12, outcomes exactly)",
+    )
     # Learning-speed levers (docs/training.md); the defaults are the paper's protocol.
     policy: str = _f("mlp", "chaser policy: mlp (the paper's) or gait (an MLP modulating a trot generator, PMTG)")
     obs_norm: bool = _f(False, "normalise the chaser's observations by their running mean / std (ARS)")

@@ -47,6 +47,7 @@ def evaluation_tasks(
     options: dict[str, Any] | None = None,
     symmetry_weight: float = 0.0,
     escapee_timeout: float | None = ESCAPEE_TIMEOUT,
+    batched: bool = True,
 ) -> list[EpisodeTask]:
     pool = [resolve_escapee(e) for e in (escapee if isinstance(escapee, (list, tuple)) else [escapee])]
     tasks = []
@@ -54,7 +55,7 @@ def evaluation_tasks(
         s = seed + i
         pick = 0 if len(pool) == 1 else int(np.random.default_rng([s, 2]).integers(len(pool)))
         tasks.append(EpisodeTask(dict(env_kwargs), chaser, pool[pick], s, options, symmetry_weight,
-                                 escapee_timeout=escapee_timeout))  # fmt: skip
+                                 escapee_timeout=escapee_timeout, batched=batched))  # fmt: skip
     return tasks
 
 
@@ -68,6 +69,7 @@ def evaluate(
     options: dict[str, Any] | None = None,
     symmetry_weight: float = 0.0,
     escapee_timeout: float | None = ESCAPEE_TIMEOUT,
+    batched: bool = True,
 ) -> Evaluation:
     """Run ``episodes`` episodes and aggregate them (see :func:`chase_escape.metrics.summarize`).
 
@@ -78,7 +80,10 @@ def evaluate(
         escapee: one escapee (name, ``"mlp:<path>"``, policy object) or a list to draw from.
         executor: an executor from :mod:`chase_escape.executors`; serial if omitted.
         escapee_timeout: seconds one ``act`` of a user's escapee may take (``None``: no limit).
+        batched: kinematic chasers step all of a worker's episodes as one array batch
+            (:mod:`chase_escape.batched`); ``False`` runs the single env episode by episode.
     """
-    tasks = evaluation_tasks(env_kwargs, chaser, escapee, episodes, seed, options, symmetry_weight, escapee_timeout)
+    tasks = evaluation_tasks(env_kwargs, chaser, escapee, episodes, seed, options, symmetry_weight, escapee_timeout,
+                             batched)  # fmt: skip
     results = (executor or SerialExecutor()).map(tasks)
     return Evaluation(results, summarize(results))

@@ -58,6 +58,20 @@ class EpisodeTask:
     record: bool = False
     obs_stats: bool = False
     escapee_timeout: float | None = ESCAPEE_TIMEOUT
+    #: run with the other batchable tasks of its chunk in one array-stepped game (kinematic chasers
+    #: only; see :mod:`chase_escape.batched`); ``False`` forces the single-env loop
+    batched: bool = True
+
+    def batch_key(self) -> str | None:
+        """Tasks with equal keys can share one :func:`chase_escape.batched.rollout_batch`; ``None``:
+        this task runs on its own."""
+        from .batched import is_batchable
+
+        if not self.batched or self.record or not is_batchable(self.env_kwargs):
+            return None
+        if self.options and set(self.options) - {"d_min"}:
+            return None
+        return repr((sorted(self.env_kwargs.items()), self.symmetry_weight, self.obs_stats, self.escapee_timeout))
 
 
 _ENV_CACHE: OrderedDict[str, Any] = OrderedDict()
@@ -85,7 +99,26 @@ def run_task(task: EpisodeTask) -> Episode:
 
 
 def run_tasks(tasks: list[EpisodeTask]) -> list[Episode]:
-    return [run_task(t) for t in tasks]
+    """Run tasks in order: the batchable ones together (one batch per key), the rest one by one."""
+    from .batched_rollout import rollout_batch
+
+    out: list[Episode | None] = [None] * len(tasks)
+    batches: dict[str, list[int]] = {}
+    for i, task in enumerate(tasks):
+        key = task.batch_key()
+        if key is None:
+            out[i] = run_task(task)
+        else:
+            batches.setdefault(key, []).append(i)
+    for rows in batches.values():
+        batch = [tasks[i] for i in rows]
+        first = batch[0]
+        episodes = rollout_batch(first.env_kwargs, [t.chaser for t in batch], [t.escapee for t in batch],
+                                 [t.seed for t in batch], [t.options for t in batch], first.symmetry_weight,
+                                 first.obs_stats, first.escapee_timeout)  # fmt: skip
+        for i, episode in zip(rows, episodes):
+            out[i] = episode
+    return out  # type: ignore[return-value]
 
 
 def _chunks(tasks: list[EpisodeTask], n: int) -> list[list[EpisodeTask]]:
@@ -151,7 +184,10 @@ class ProcessExecutor(SerialExecutor):
         return [] if pool is None else list(getattr(pool, "_processes", {}) or {})
 
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
-        chunks = _chunks(list(tasks), self.workers * self.chunks_per_worker)
+        tasks = list(tasks)
+        # batched episodes take near-equal time: one chunk per worker makes the biggest batches
+        per_worker = 1 if tasks and all(t.batch_key() is not None for t in tasks) else self.chunks_per_worker
+        chunks = _chunks(tasks, self.workers * per_worker)
         return [ep for chunk in self.call(run_tasks, chunks) for ep in chunk]
 
     def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:

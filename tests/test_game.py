@@ -87,6 +87,7 @@ def test_headless_laikago_loads_no_visual_meshes_and_plays_the_same_episode():
 
     headless = ChaseEscapeEnv(chaser="laikago", scenario="cone", max_steps=300)
     drawn = ChaseEscapeEnv(chaser="laikago", scenario="cone", max_steps=300, render_mode="rgb_array")
+
     def meshes(env):  # PyBullet shows the collision meshes where the visual ones were not loaded
         data = p.getVisualShapeData(env.chaser.body, physicsClientId=env.world.client)
         return {row[4].decode().rsplit("/", 1)[-1] for row in data} - {""}

@@ -1,0 +1,94 @@
+"""The batched kinematic game against the single env, per core, policy forward included.
+
+One process, no executor: episodes of the unicycle chaser (a random 2x64 MLP per episode, as in a
+CMA-ES population) against learned MLP escapees (``learned`` scenario) or still targets (``cone``),
+stepped by ``rollout`` one episode at a time and by ``rollout_batch`` N at a time, then one CMA-ES
+chase iteration of the demo preset (population 24 x 2 rollouts, 2000 steps) both ways on the serial
+executor, and the projected time of one paper-size chase iteration (population 256 x 8 rollouts x
+2000 steps) from the measured batched rate. Target: batched >= 10 x single at N = 256.
+
+    python benchmarks/batched_game.py [--steps 500] [--sizes 64 256 1024]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import numpy as np
+
+from chase_escape import MLPPolicy, rollout
+from chase_escape.batched_rollout import rollout_batch
+from chase_escape.env import ChaseEscapeEnv
+from chase_escape.escapees import MLPEscapee, NamedEscapee
+
+
+def _population(n: int, rng: np.random.Generator) -> tuple[list, list]:
+    chasers = [MLPPolicy.random(5, 2, rng, 0.1) for _ in range(n)]
+    escapees = [NamedEscapee(f"e{i}", MLPEscapee(MLPPolicy.random(3, 2, rng, 0.1))) for i in range(n)]
+    return chasers, escapees
+
+
+def single_rate(kw: dict, n: int, rng: np.random.Generator) -> float:
+    env = ChaseEscapeEnv(**kw)
+    chasers, escapees = _population(n, rng)
+    t = time.perf_counter()
+    steps = sum(rollout(env, c, e, seed=i).length for i, (c, e) in enumerate(zip(chasers, escapees)))
+    return steps / (time.perf_counter() - t)
+
+
+def batched_rate(kw: dict, n: int, rng: np.random.Generator) -> float:
+    chasers, escapees = _population(n, rng)
+    t = time.perf_counter()
+    steps = sum(e.length for e in rollout_batch(kw, chasers, escapees, list(range(n))))
+    return steps / (time.perf_counter() - t)
+
+
+def cma_iteration_seconds(batched: bool) -> float:
+    from baselines.algorithms import make_algorithm
+    from baselines.presets import preset
+
+    cfg = preset("demo", executor="serial", batched=batched, eval_every=1000)
+    trainer = make_algorithm("cmaes-adversarial", cfg, tempfile.mkdtemp() + "/run")
+    try:
+        t = time.perf_counter()
+        trainer.train(max_iterations=1)
+        return time.perf_counter() - t
+    finally:
+        trainer.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=500, help="episode length")
+    parser.add_argument("--single-episodes", type=int, default=16)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[64, 256, 1024])
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    print("| scenario | single steps/s | " + " | ".join(f"N={n} steps/s | x" for n in args.sizes) + " |")
+    print("|---|---|" + "---|---|" * len(args.sizes))
+    rate_256 = None
+    for scenario in ("learned", "cone"):
+        kw = {"chaser": "unicycle", "scenario": scenario, "max_steps": args.steps}
+        single = single_rate(kw, args.single_episodes, rng)
+        cells = []
+        for n in args.sizes:
+            rate = batched_rate(kw, n, rng)
+            cells.append(f"{rate:,.0f} | {rate / single:.1f}")
+            if scenario == "learned" and n == 256:
+                rate_256 = rate
+        print(f"| {scenario} | {single:,.0f} | " + " | ".join(cells) + " |")
+    loop, batch = cma_iteration_seconds(False), cma_iteration_seconds(True)
+    print(f"\nCMA-ES chase iteration, demo preset (24 x 2 x 2000 steps, serial): single-env loop {loop:.2f} s, "
+          f"batched {batch:.2f} s: {loop / batch:.1f} x")  # fmt: skip
+    if rate_256:
+        steps = 256 * 8 * 2000
+        print(
+            f"paper-size chase iteration (256 x 8 x 2000 = {steps / 1e6:.1f} M steps) at the batched N=256 rate, "
+            f"one core: {steps / rate_256:.0f} s; 4000 chaser iterations: {4000 * steps / rate_256 / 3600:.1f} h"
+        )
+
+
+if __name__ == "__main__":
+    main()

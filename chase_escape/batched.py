@@ -1,0 +1,335 @@
+"""The kinematic game batched: N unicycle-chaser episodes stepped as arrays (VMAS style).
+
+:class:`BatchedGame` holds N episodes of the game of :mod:`chase_escape.game` for the kinematic
+unicycle chaser, every scenario included (``learned`` with the escapee acting, ``sine`` with its
+scripted target), and steps them together: chaser and dot-bot kinematics, observations, catches,
+escapes, time limits and the reward terms of Eq. 1 are numpy expressions over the batch.
+Placements stay per episode: episode ``i`` keeps its own ``numpy.random.Generator`` seeded with
+``seeds[i]`` and its own scenario plan, and draws only at reset and at its catches, so episode
+``i`` of a batch is the episode the single env plays with seed ``seeds[i]``.
+
+The arithmetic is the single env's, operation for operation, but evaluated by numpy's vector
+kernels (``exp``, ``sin``, ``cos``, ``atan2``), which may round the last bit differently from the
+scalar ``math`` functions the single env uses, and batched matrix products sum in another order
+than one matrix-vector product. So returns agree to about 1e-12, not bit for bit; catches,
+outcomes and lengths agree exactly (tested on every scenario in ``tests/test_batched.py``).
+
+:func:`chase_escape.batched_rollout.rollout_batch` runs whole episodes with batched policies; the
+executors use it for every task on a kinematic chaser. :class:`BatchedParallelEnv` is the
+PettingZoo-style API over the batch (dicts of arrays, one row per episode); see ``docs/batched.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .geometry import Pose2D
+from .records import CHASER, ESCAPEE
+from .robots import DotBotConfig, UnicycleConfig, chaser_config
+from .scenarios import Sine, scenario_config
+from .world import SIM_TIMESTEP
+
+TWO_PI = 2.0 * math.pi
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """``geometry.wrap_angle`` on arrays (the same expression)."""
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+def is_batchable(env_kwargs: dict[str, Any]) -> bool:
+    """Whether episodes of an env with these keywords can run in a :class:`BatchedGame`."""
+    try:
+        cfg = chaser_config(env_kwargs.get("chaser", "laikago"))
+    except (TypeError, ValueError):
+        return False
+    allowed = {"chaser", "scenario", "mode", "max_steps", "d_min", "catch_bonus", "pose_weight", "fall_penalty",
+               "action_repeat", "escapee", "num_solver_iterations"}  # fmt: skip
+    return isinstance(cfg, UnicycleConfig) and set(env_kwargs) <= allowed
+
+
+class BatchedGame:
+    """N episodes of the kinematic game; keywords as :class:`chase_escape.env.ChaseEscapeEnv`.
+
+    ``reset(seeds, d_mins=None)`` starts N episodes; ``step(chaser_actions, escapee_actions)``
+    takes ``(N, 2)`` arrays in ``[-1, 1]`` and advances every episode still running
+    (``self.active``); finished episodes keep their final state.
+    """
+
+    def __init__(
+        self,
+        chaser: Any = "unicycle",
+        scenario: Any = "cone",
+        mode: str = "chase",
+        max_steps: int | None = None,
+        d_min: float = 0.5,
+        catch_bonus: float = 1.0,
+        pose_weight: float = 0.0005,
+        fall_penalty: float = 0.0,
+        action_repeat: int = 1,
+        escapee: DotBotConfig = DotBotConfig(),
+        num_solver_iterations: int = 50,  # accepted for keyword compatibility: nothing is simulated
+    ) -> None:
+        self.chaser_config = chaser_config(chaser)
+        if not isinstance(self.chaser_config, UnicycleConfig):
+            raise ValueError(f"BatchedGame: expected a kinematic chaser ('unicycle'), got {self.chaser_config.name!r}")
+        if mode not in ("chase", "escape"):
+            raise ValueError(f"mode: expected one of ('chase', 'escape'), got {mode!r}")
+        if int(action_repeat) < 1:
+            raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
+        self.scenario = scenario_config(scenario)
+        self.max_steps = int(max_steps if max_steps is not None else self.scenario.max_steps)
+        self.default_d_min = float(d_min)
+        self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
+        self.action_repeat = int(action_repeat)
+        self.dt = SIM_TIMESTEP * self.action_repeat
+        self.escapee_config = escapee
+        self.n = 0
+
+    # --- episodes ------------------------------------------------------------------------------
+    def reset(self, seeds: Sequence[int], d_mins: Sequence[float] | None = None) -> dict[str, np.ndarray]:
+        """Start ``len(seeds)`` episodes; returns the first observations ``{agent: (N, dim)}``."""
+        n = self.n = len(seeds)
+        if n == 0:
+            raise ValueError("BatchedGame.reset: expected at least one seed, got none")
+        self.seeds = [None if s is None else int(s) for s in seeds]
+        self.d_min = np.full(n, self.default_d_min) if d_mins is None else np.asarray(d_mins, dtype=np.float64)
+        start = Pose2D(0.0, 0.0, 0.0)
+        self.rngs = [np.random.default_rng(s) for s in self.seeds]
+        self.plans = [self.scenario.begin(rng, start) for rng in self.rngs]
+        self.cx, self.cy, self.cyaw = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.v, self.omega = np.zeros(n), np.zeros(n)
+        e = np.array([plan.place(start) for plan in self.plans], dtype=np.float64).reshape(n, 3)
+        self.ex, self.ey, self.eyaw = e[:, 0].copy(), e[:, 1].copy(), e[:, 2].copy()
+        if isinstance(self.scenario, Sine):  # the scripted target's curve, as arrays
+            self.amp = np.array([p.amplitude for p in self.plans])
+            self.freq = np.array([p.frequency for p in self.plans])
+            self.u = np.array([p.u for p in self.plans])
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.catches = np.zeros(n, dtype=np.int64)
+        self.active = np.ones(n, dtype=bool)
+        self.end_reason: list[str | None] = [None] * n
+        self.d_prev = np.hypot(self.ex - self.cx, self.ey - self.cy)
+        self.distance = self.d_prev.copy()
+        self.heading_error = self._heading_error()
+        self.caught = np.zeros(n, dtype=bool)
+        self.escaped = np.zeros(n, dtype=bool)
+        return self.observations()
+
+    def step(self, chaser_actions: np.ndarray, escapee_actions: np.ndarray) -> dict[str, np.ndarray]:
+        """Advance every active episode one env step; returns the rewards ``{agent: (N,)}`` (0 for
+        finished episodes) and updates the state, ``distance``, ``caught``, ``escaped``,
+        ``end_reason`` and ``active``."""
+        a = np.asarray(chaser_actions, dtype=np.float64)
+        act = self.active.copy()  # the episodes this step advances (self.active changes below)
+        c = self.chaser_config
+        v = np.where(act, c.max_speed * 0.5 * (a[:, 0] + 1.0), self.v)
+        omega = np.where(act, c.max_turn_rate * a[:, 1], self.omega)
+        acts = self.scenario.escapee_acts
+        if acts:
+            ea = np.asarray(escapee_actions, dtype=np.float64)
+            ev, ew = self.escapee_config.max_speed * ea[:, 0], self.escapee_config.max_turn_rate * ea[:, 1]
+        dt = SIM_TIMESTEP
+        cx, cy, cyaw, ex, ey, eyaw = self.cx, self.cy, self.cyaw, self.ex, self.ey, self.eyaw
+        for _ in range(self.action_repeat):
+            cx, cy, cyaw = cx + v * np.cos(cyaw) * dt, cy + v * np.sin(cyaw) * dt, _wrap(cyaw + omega * dt)
+            if acts:
+                ex, ey, eyaw = ex + ev * np.cos(eyaw) * dt, ey + ev * np.sin(eyaw) * dt, _wrap(eyaw + ew * dt)
+            elif isinstance(self.scenario, Sine):
+                ex, ey, eyaw = self._sine_move(dt, act)
+        keep = lambda new, old: np.where(act, new, old)  # noqa: E731 - finished episodes keep their state
+        self.cx, self.cy, self.cyaw = keep(cx, self.cx), keep(cy, self.cy), keep(cyaw, self.cyaw)
+        self.ex, self.ey, self.eyaw = keep(ex, self.ex), keep(ey, self.ey), keep(eyaw, self.eyaw)
+        self.v, self.omega = v, omega
+        self.steps = self.steps + act
+
+        d = np.hypot(self.ex - self.cx, self.ey - self.cy)
+        heading_error = self._heading_error()
+        caught = (d <= self.d_min) & act
+        progress = np.exp(-np.abs(heading_error)) * (self.d_prev - d)
+        catch = np.where(caught, self.catch_bonus, 0.0)
+        pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
+        r_chaser = progress + catch + pose + 0.0  # the fall term: a unicycle never falls
+        r_escapee = d - self.d_prev
+        d_next = d.copy()
+        escaped = np.zeros(self.n, dtype=bool)
+        reasons: list[str | None] = [None] * self.n
+        for i in np.flatnonzero(caught):  # rare: per-episode placement draws
+            self.catches[i] += 1
+            if self.scenario.end_on_catch:
+                reasons[i] = "escapee caught"
+            else:
+                x, y, yaw = self.plans[i].place(Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])))
+                self.ex[i], self.ey[i], self.eyaw[i] = x, y, yaw
+                d_next[i] = math.hypot(x - self.cx[i], y - self.cy[i])
+        limit = self.scenario.escape_distance
+        if limit is not None:
+            escaped = (d > limit) & act
+            for i in np.flatnonzero(escaped):
+                reasons[i] = reasons[i] or "escapee escaped"
+        for i in np.flatnonzero(act & (self.steps >= self.max_steps)):
+            if reasons[i] is None:
+                reasons[i] = "time limit"
+                escaped[i] = escaped[i] or self.scenario.end_on_catch
+        self.d_prev = keep(d_next, self.d_prev)
+        self.distance, self.heading_error = keep(d, self.distance), keep(heading_error, self.heading_error)
+        self.caught, self.escaped = keep(caught, self.caught), keep(escaped, self.escaped)
+        for i, reason in enumerate(reasons):
+            if reason is not None:
+                self.end_reason[i] = reason
+                self.active[i] = False
+        return {CHASER: np.where(act, r_chaser, 0.0), ESCAPEE: np.where(act, r_escapee, 0.0)}
+
+    # --- views -------------------------------------------------------------------------------------
+    def observations(self) -> dict[str, np.ndarray]:
+        """``{CHASER: (N, 5), ESCAPEE: (N, 3)}`` float32, as the single env's observations."""
+        half = 0.5 * self.cyaw
+        z, w = np.sin(half), np.cos(half)  # the chaser's yaw quaternion (0, 0, z, w)
+        dx, dy, dz = self.ex - self.cx, self.ey - self.cy, self.escapee_config.height - self.chaser_config.height
+        # geometry.world_to_body with x = y = 0, term for term
+        r00, r10, r20 = 1 - 2 * (0.0 * 0.0 + z * z), 2 * (0.0 * 0.0 + w * z), 2 * (0.0 * z - w * 0.0)
+        r01, r11, r21 = 2 * (0.0 * 0.0 - w * z), 1 - 2 * (0.0 * 0.0 + z * z), 2 * (0.0 * z + w * 0.0)
+        r02, r12, r22 = 2 * (0.0 * z + w * 0.0), 2 * (0.0 * z - w * 0.0), 1 - 2 * (0.0 * 0.0 + 0.0 * 0.0)
+        chaser = np.stack((self.v, self.omega, r00 * dx + r10 * dy + r20 * dz, r01 * dx + r11 * dy + r21 * dz,
+                           r02 * dx + r12 * dy + r22 * dz), axis=1).astype(np.float32)  # fmt: skip
+        c, s = np.cos(self.eyaw), np.sin(self.eyaw)
+        qx, qy = self.cx - self.ex, self.cy - self.ey
+        escapee = np.stack((c * qx + s * qy, -s * qx + c * qy, _wrap(self.cyaw - self.eyaw)), axis=1).astype(np.float32)
+        return {CHASER: chaser, ESCAPEE: escapee}
+
+    def info(self, i: int) -> dict[str, Any]:
+        """Episode ``i``'s info dict, as the single env's (for escapees that read it)."""
+        return {
+            "distance": float(self.distance[i]),
+            "heading_error": float(self.heading_error[i]),
+            "chaser_speed": float(self.v[i]),
+            "caught": bool(self.caught[i]),
+            "catches": int(self.catches[i]),
+            "fell": False,
+            "escaped": bool(self.escaped[i]),
+            "d_min": float(self.d_min[i]),
+            "step": int(self.steps[i]),
+            "chaser_pose": Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])),
+            "escapee_pose": Pose2D(float(self.ex[i]), float(self.ey[i]), float(self.eyaw[i])),
+            "physics_error": False,
+        }
+
+    def _heading_error(self) -> np.ndarray:
+        return _wrap(np.arctan2(self.ey - self.cy, self.ex - self.cx) - self.cyaw)
+
+    def _sine_move(self, dt: float, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``scenarios._SinePlan.move`` on arrays (the chaser starts at the origin facing +x)."""
+        cfg = self.scenario
+        off = self.u - cfg.start_ahead
+        slope = self.amp * self.freq * np.cos(self.freq * off)
+        self.u = np.where(act, self.u + cfg.speed * dt / np.sqrt(1.0 + slope * slope), self.u)
+        off = self.u - cfg.start_ahead
+        y = self.amp * np.sin(self.freq * off)
+        slope = self.amp * self.freq * np.cos(self.freq * off)
+        # local_to_planar from the start pose (0, 0, 0): cos 0 = 1, sin 0 = 0, term for term
+        x_w = 0.0 + 1.0 * self.u - 0.0 * y
+        y_w = 0.0 + 0.0 * self.u + 1.0 * y
+        return x_w, y_w, _wrap(0.0 + np.arctan(slope))
+
+
+def _check_batch_actions(agent: str, actions: np.ndarray, active: np.ndarray, n: int, dim: int) -> np.ndarray:
+    """The env's action rule on a batch: real, shape ``(n, dim)``, finite; clipped to [-1, 1]."""
+    arr = np.asarray(actions)
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(f"{agent}: expected real-valued actions of shape ({n}, {dim}), got dtype {arr.dtype}")
+    if arr.shape != (n, dim):
+        raise ValueError(f"{agent}: expected actions of shape ({n}, {dim}) (one row per episode), got {arr.shape}")
+    bad = active & ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{agent}: expected finite action values, got {arr[i].tolist()} in episode {i}")
+    return np.minimum(np.maximum(arr.astype(np.float64), -1.0), 1.0)
+
+
+class BatchedParallelEnv:
+    """N kinematic chase-escape episodes behind a PettingZoo-style parallel API of arrays (VMAS style).
+
+    ``reset(seed)`` (an int: episodes ``seed, seed + 1, ...``; or one seed per episode) returns
+    ``(observations, infos)`` with ``observations[agent]`` of shape ``(num_envs, obs_dim)``;
+    ``step(actions)`` takes ``{agent: (num_envs, 2)}`` and returns ``(observations, rewards,
+    terminations, truncations, infos)``, each a dict over both agents of arrays with one row per
+    episode. Row ``i`` is the single env's episode with seed ``seed_i``. An episode that has ended
+    stays ended (its rewards are 0, its flags stay set, ``infos[agent]["active"]`` is False) until
+    the next ``reset``; ``step`` after every episode has ended is an error. Keywords as
+    :class:`chase_escape.env.ChaseEscapeEnv`, kinematic chasers only.
+    """
+
+    metadata = {"name": "chase_escape_batched_v0"}
+
+    def __init__(self, num_envs: int, **env_kwargs: Any) -> None:
+        from gymnasium import spaces
+
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.game = BatchedGame(**env_kwargs)
+        self.possible_agents = [CHASER, ESCAPEE]
+        self.agents: list[str] = []
+        self._obs_spaces = {CHASER: spaces.Box(-np.inf, np.inf, (5,), np.float32),
+                            ESCAPEE: spaces.Box(-np.inf, np.inf, (3,), np.float32)}  # fmt: skip
+        self._act_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents}
+        self._terminated = self._truncated = np.zeros(self.num_envs, dtype=bool)
+
+    def observation_space(self, agent: str):
+        """One episode's observation space (a row of the batch)."""
+        return self._obs_spaces[agent]
+
+    def action_space(self, agent: str):
+        return self._act_spaces[agent]
+
+    def reset(self, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
+        if seed is None or isinstance(seed, (int, np.integer)):
+            base = 0 if seed is None else int(seed)
+            seeds = [base + i for i in range(self.num_envs)]
+        else:
+            seeds = [int(s) for s in seed]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"reset(seed=...): expected {self.num_envs} seeds (one per episode), got {len(seeds)}")
+        d_min = (options or {}).get("d_min")
+        d_mins = None if d_min is None else np.broadcast_to(np.asarray(d_min, dtype=np.float64), (self.num_envs,))
+        obs = self.game.reset(seeds, d_mins)
+        self.agents = self.possible_agents[:]
+        self._terminated = np.zeros(self.num_envs, dtype=bool)
+        self._truncated = np.zeros(self.num_envs, dtype=bool)
+        return obs, self._infos()
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called but every episode of the batch is over; call reset() first")
+        if not isinstance(actions, dict):
+            raise TypeError(f"step(): expected a dict {{agent: actions}}, got {type(actions).__name__}")
+        missing = [a for a in self.possible_agents if a not in actions]
+        unknown = [a for a in actions if a not in self.possible_agents]
+        if missing or unknown:
+            raise KeyError(f"step(): expected actions for exactly {self.possible_agents}; missing {missing}, "
+                           f"unknown {unknown}")  # fmt: skip
+        active = self.game.active
+        a_c = _check_batch_actions(CHASER, actions[CHASER], active, self.num_envs, 2)
+        a_e = _check_batch_actions(ESCAPEE, actions[ESCAPEE], active, self.num_envs, 2)
+        rewards = self.game.step(a_c, a_e)
+        ended = [r for r in self.game.end_reason]
+        self._truncated = np.array([r == "time limit" for r in ended])
+        self._terminated = np.array([r is not None and r != "time limit" for r in ended])
+        if not self.game.active.any():
+            self.agents = []
+        both = lambda x: {CHASER: x.copy(), ESCAPEE: x.copy()}  # noqa: E731
+        return self.game.observations(), rewards, both(self._terminated), both(self._truncated), self._infos()
+
+    def _infos(self) -> dict[str, dict[str, np.ndarray]]:
+        g = self.game
+        common = {"distance": g.distance.copy(), "heading_error": g.heading_error.copy(), "chaser_speed": g.v.copy(),
+                  "caught": g.caught.copy(), "catches": g.catches.copy(), "escaped": g.escaped.copy(),
+                  "d_min": g.d_min.copy(), "step": g.steps.copy(), "active": g.active.copy()}  # fmt: skip
+        return {CHASER: dict(common), ESCAPEE: dict(common)}
+
+    def close(self) -> None:
+        self.agents = []

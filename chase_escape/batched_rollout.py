@@ -1,0 +1,226 @@
+"""Whole episodes of the batched kinematic game, with every episode's own policies.
+
+:func:`rollout_batch` is :func:`chase_escape.rollout.rollout` for N (chaser, escapee, seed) at once
+over one :class:`chase_escape.batched.BatchedGame`: ``MLPPolicy`` chasers and learned escapees are
+evaluated as one batched forward (a different weight set per row, stacked; numpy's batched matrix
+product gives each row the single policy's bits), the scripted ``pursuit`` chaser and still
+escapees as array expressions, and any other policy (a user's callable, ``flee``, ``random``...) is
+called episode by episode with the single env's arguments. The executors call it for every chunk
+of tasks on a kinematic chaser (:attr:`chase_escape.executors.EpisodeTask.batched`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .batched import BatchedGame, _check_batch_actions
+from .escapees import ESCAPEE_TIMEOUT
+from .records import CHASER, ESCAPEE, Episode
+
+
+class _StackedMLP:
+    """Per-episode ``MLPPolicy`` s of one architecture as stacked weights: one batched forward."""
+
+    def __init__(self, policies: Sequence[Any]) -> None:
+        first = policies[0]
+        self.output = first.output
+        self.layers = [(np.stack([p.layers[k][0] for p in policies]), np.stack([p.layers[k][1] for p in policies]))
+                       for k in range(len(first.layers))]  # fmt: skip
+        normed = [p.obs_mean is not None for p in policies]
+        self.mean = self.std = None
+        if any(normed):
+            dim = first.obs_dim
+            self.mean = np.stack([p.obs_mean if p.obs_mean is not None else np.zeros(dim) for p in policies])
+            self.std = np.stack([p.obs_std if p.obs_std is not None else np.ones(dim) for p in policies])
+            self.normed = np.array(normed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions ``(n, act_dim)`` for observations ``(n, obs_dim)``, row ``i`` by policy ``i``."""
+        x = np.asarray(obs, dtype=np.float64)
+        if self.mean is not None:
+            x = np.where(self.normed[:, None], (x - self.mean) / self.std, x)
+        x = x[:, None, :]
+        for w, b in self.layers[:-1]:
+            x = np.tanh(x @ w + b[:, None, :])
+        w, b = self.layers[-1]
+        x = (x @ w + b[:, None, :])[:, 0, :]
+        return np.tanh(x) if self.output == "tanh" else np.clip(x, -1.0, 1.0)
+
+
+def _mlp_key(policy: Any) -> tuple | None:
+    from .policies import MLPPolicy
+
+    if type(policy) is not MLPPolicy:
+        return None
+    return (policy.obs_dim, policy.act_dim, policy.hidden, policy.output)
+
+
+class _PolicyGroups:
+    """Each episode's policy, batched where it is an ``MLPPolicy`` (grouped by architecture) or a
+    vectorised built-in, else called one episode at a time by ``single(i, obs_row)``."""
+
+    def __init__(self, policies: Sequence[Any], vectorised: dict[str, Any], single: Any) -> None:
+        self.n = len(policies)
+        self.groups: list[tuple[np.ndarray, Any]] = []  # (episode rows, batched function)
+        self.fallback: list[int] = []
+        by_key: dict[Any, list[int]] = {}
+        for i, pol in enumerate(policies):
+            key = _mlp_key(pol)
+            if key is None and isinstance(pol, str) and pol in vectorised:
+                key = ("builtin", pol)
+            if key is None:
+                self.fallback.append(i)
+            else:
+                by_key.setdefault(key, []).append(i)
+        for key, rows in by_key.items():
+            rows_arr = np.array(rows)
+            fn = vectorised[key[1]] if key[0] == "builtin" else _StackedMLP([policies[i] for i in rows])
+            self.groups.append((rows_arr, fn))
+        self.single = single
+
+    def __call__(self, obs: np.ndarray, active: np.ndarray, act_dim: int) -> np.ndarray:
+        """Actions for every episode; rows of finished episodes are computed (on their frozen last
+        observation, cheaper than gathering the live rows' weights) and ignored by the game."""
+        out = np.zeros((self.n, act_dim))
+        for rows, fn in self.groups:
+            out[rows] = fn(obs[rows])
+        for i in self.fallback:
+            if active[i]:
+                out[i] = self.single(i, obs[i])
+        return out
+
+
+def _pursuit(obs: np.ndarray, gain: float = 2.0) -> np.ndarray:
+    """``scripted.pursuit_action`` on a batch."""
+    x, y = obs[:, -3].astype(np.float64), obs[:, -2].astype(np.float64)
+    turn = np.maximum(-1.0, np.minimum(1.0, gain * np.arctan2(y, x)))
+    return np.stack((np.ones(len(obs)), turn), axis=1)
+
+
+def rollout_batch(
+    env_kwargs: dict[str, Any],
+    chasers: Sequence[Any],
+    escapees: Sequence[Any],
+    seeds: Sequence[int],
+    options: Sequence[dict[str, Any] | None] | None = None,
+    symmetry_weight: float = 0.0,
+    obs_stats: bool = False,
+    escapee_timeout: float | None = ESCAPEE_TIMEOUT,
+) -> list[Episode]:
+    """Episode ``i``: ``rollout(env(**env_kwargs), chasers[i], escapees[i], seeds[i], options[i], ...)``,
+    all stepped together in one :class:`BatchedGame` (see the module docstring for what is equal)."""
+    from . import scripted
+    from .escapees import MLPEscapee, NamedEscapee, StaticEscapee
+    from .rollout import ChaserActor, EscapeeActor, escapee_name, escapee_rng
+
+    n = len(seeds)
+    if not (len(chasers) == len(escapees) == n):
+        raise ValueError(f"rollout_batch: expected as many chasers, escapees and seeds, got {len(chasers)}, "
+                         f"{len(escapees)}, {n}")  # fmt: skip
+    game = BatchedGame(**env_kwargs)
+    limits = game.escapee_config
+    options = list(options) if options is not None else [None] * n
+    d_mins = [float((o or {}).get("d_min", game.default_d_min)) for o in options]
+
+    # chasers: MLPs and "pursuit" batched, anything else one episode at a time
+    actors: dict[int, ChaserActor] = {}
+    chaser_specs = []
+    for i, spec in enumerate(chasers):
+        actor = ChaserActor(spec)
+        pol = actor.policy
+        if getattr(pol, "obs_dim", 5) != 5:
+            raise ValueError(f"chaser policy: expects {pol.obs_dim}-D observations, but the unicycle observes 5-D")
+        if symmetry_weight and actor.stateful:
+            raise ValueError(f"symmetry_weight={symmetry_weight}: a chaser with episode state ({actor.name}) cannot "
+                             "be queried twice per step; use symmetry_weight=0")  # fmt: skip
+        if pol is scripted.pursuit_action:
+            chaser_specs.append("pursuit")
+        else:
+            chaser_specs.append(pol)
+            if _mlp_key(pol) is None:
+                actors[i] = actor
+    chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": _pursuit}, lambda i, o: actors[i].act(o))
+
+    # escapees: still ones cost nothing, MLPs batched (their twist scaled as MLPEscapee and EscapeeActor do)
+    names, escapee_specs, e_actors, e_scales = [], [], {}, np.ones((n, 2))
+    inv = np.array([1.0 / limits.max_speed, 1.0 / limits.max_turn_rate])
+    for i, spec in enumerate(escapees):
+        names.append(escapee_name(spec))
+        policy = (spec.policy if isinstance(spec, NamedEscapee) else spec) if spec is not None else None
+        if policy is None or policy == "static" or isinstance(policy, StaticEscapee):
+            escapee_specs.append("still")
+        elif isinstance(policy, MLPEscapee):
+            escapee_specs.append(policy.policy)
+            e_scales[i] = (policy.limits.max_speed, policy.limits.max_turn_rate)
+        else:
+            escapee_specs.append(None)
+            e_actors[i] = EscapeeActor(spec, limits, escapee_timeout)
+            e_actors[i].reset(escapee_rng(seeds[i]))
+    escapee_policy = _PolicyGroups(escapee_specs, {"still": lambda o: np.zeros((len(o), 2))},
+                                   lambda i, o: e_actors[i].act(o, last_info[i]))  # fmt: skip
+    for i, actor in actors.items():
+        actor.reset(None if seeds[i] is None else np.random.default_rng([int(seeds[i]), 3]))
+
+    mlp_rows = np.array([_mlp_key(s) is not None for s in escapee_specs])
+    obs = game.reset(seeds, d_mins)
+    last_info = {i: game.info(i) for i in e_actors}
+    returns_c, returns_e = np.zeros(n), np.zeros(n)
+    sums = np.zeros((n, 4))  # distance, speed, |heading error|, symmetry
+    first_catch = np.full(n, -1)
+    obs_sum = np.zeros((n, 5)) if obs_stats else None
+    obs_sq = np.zeros((n, 5)) if obs_stats else None
+    unicycle = game.chaser_config
+    while game.active.any():
+        active = game.active.copy()
+        o_c = obs[CHASER]
+        if obs_stats:
+            o64 = o_c.astype(np.float64)
+            obs_sum[active] += o64[active]
+            obs_sq[active] += (o64 * o64)[active]
+        a_c = _check_batch_actions(CHASER, chaser_policy(o_c, active, 2), active, n, 2)
+        a_e = escapee_policy(obs[ESCAPEE], active, 2)
+        if mlp_rows.any():  # MLPEscapee's twist, then EscapeeActor's normalisation, as the single env
+            a_e[mlp_rows] = (a_e[mlp_rows] * e_scales[mlp_rows]) * inv
+        a_e = _check_batch_actions(ESCAPEE, a_e, active, n, 2)
+        if symmetry_weight:
+            mirrored_obs = o_c.copy()
+            mirrored_obs[:, 1] = -mirrored_obs[:, 1]
+            mirrored_obs[:, 3] = -mirrored_obs[:, 3]
+            m = chaser_policy(mirrored_obs, active, 2)
+            m[:, 1] = -m[:, 1]
+            m = np.minimum(np.maximum(m, -1.0), 1.0)
+            d0 = unicycle.max_speed * 0.5 * (a_c[:, 0] + 1.0) - unicycle.max_speed * 0.5 * (m[:, 0] + 1.0)
+            d1 = unicycle.max_turn_rate * a_c[:, 1] - unicycle.max_turn_rate * m[:, 1]
+            sym = np.sqrt(d0 * d0 + d1 * d1)
+        rewards = game.step(a_c, a_e)
+        r_c = rewards[CHASER] - symmetry_weight * sym if symmetry_weight else rewards[CHASER]
+        returns_c[active] += r_c[active]
+        returns_e[active] += rewards[ESCAPEE][active]
+        sums[active, 0] += game.distance[active]
+        sums[active, 1] += game.v[active]
+        sums[active, 2] += np.abs(game.heading_error[active])
+        if symmetry_weight:
+            sums[active, 3] += -(-symmetry_weight * sym[active])
+        new_catch = active & game.caught & (first_catch < 0)
+        first_catch[new_catch] = game.steps[new_catch]
+        obs = game.observations()
+        for i in e_actors:
+            if active[i]:
+                last_info[i] = game.info(i) | {"reward_distance": float(rewards[ESCAPEE][i])}
+
+    episodes = []
+    for i in range(n):
+        length = int(game.steps[i])
+        m = max(length, 1)
+        episodes.append(Episode(
+            seed=seeds[i], returns={CHASER: float(returns_c[i]), ESCAPEE: float(returns_e[i])}, length=length,
+            catches=int(game.catches[i]), first_catch_step=None if first_catch[i] < 0 else int(first_catch[i]),
+            fall_step=None, escaped=bool(game.escaped[i]), end_reason=f"{game.end_reason[i]} at step {length}",
+            symmetry_penalty=float(sums[i, 3]), mean_distance=float(sums[i, 0] / m), mean_speed=float(sums[i, 1] / m),
+            mean_heading_error=float(sums[i, 2] / m), escapee=names[i],
+            obs_stats=(length, obs_sum[i], obs_sq[i]) if obs_stats and length else None,
+        ))  # fmt: skip
+    return episodes

@@ -1,0 +1,151 @@
+"""The batched kinematic game: episode i of a batch is the single env's episode with seed i, on
+every scenario, with catches, re-placements, time-outs and episodes ending at different steps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baselines.algorithms import make_algorithm
+from baselines.presets import preset
+from chase_escape import MLPPolicy, rollout
+from chase_escape.batched import BatchedParallelEnv
+from chase_escape.batched_rollout import rollout_batch
+from chase_escape.env import ChaseEscapeEnv
+from chase_escape.escapees import MLPEscapee, NamedEscapee
+from chase_escape.executors import EpisodeTask, run_tasks
+from chase_escape.scenarios import SCENARIOS
+
+#: numpy's vector exp / atan2 may round the last bit unlike ``math``'s (module docstring)
+RETURN_TOLERANCE = 1e-9
+
+
+def _mixed_population(n: int, rng: np.random.Generator) -> tuple[list, list]:
+    chasers = [MLPPolicy.random(5, 2, rng, 0.5) if i % 2 else "pursuit" for i in range(n)]
+    kinds = [None, "mlp", "flee", "random"]
+    escapees = []
+    for i in range(n):
+        kind = kinds[i % 4]
+        escapees.append(NamedEscapee(f"mlp{i}", MLPEscapee(MLPPolicy.random(3, 2, rng, 0.5))) if kind == "mlp"
+                        else kind)  # fmt: skip
+    return chasers, escapees
+
+
+def _assert_same(single, batch):
+    for a, b in zip(single, batch, strict=True):
+        assert (a.length, a.catches, a.first_catch_step, a.fall_step, a.escaped, a.end_reason, a.escapee) == (
+            b.length, b.catches, b.first_catch_step, b.fall_step, b.escaped, b.end_reason, b.escapee)  # fmt: skip
+        for agent in a.returns:
+            assert b.returns[agent] == pytest.approx(a.returns[agent], abs=RETURN_TOLERANCE)
+        for field in ("symmetry_penalty", "mean_distance", "mean_speed", "mean_heading_error"):
+            assert getattr(b, field) == pytest.approx(getattr(a, field), abs=RETURN_TOLERANCE)
+        if a.obs_stats is not None:
+            assert a.obs_stats[0] == b.obs_stats[0]
+            np.testing.assert_allclose(b.obs_stats[1], a.obs_stats[1], atol=RETURN_TOLERANCE)
+            np.testing.assert_allclose(b.obs_stats[2], a.obs_stats[2], atol=RETURN_TOLERANCE)
+
+
+@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
+def test_batch_equals_single_env_episode_by_episode(scenario):
+    rng = np.random.default_rng(1)
+    kw = {"chaser": "unicycle", "scenario": scenario, "max_steps": 1500 if scenario == "sine" else 1000}
+    chasers, escapees = _mixed_population(12, rng)
+    seeds = list(range(40, 52))
+    options = [{"d_min": 0.5 + 0.1 * (i % 3)} for i in range(12)]
+    env = ChaseEscapeEnv(**kw)
+    single = [rollout(env, c, e, s, o, symmetry_weight=0.01, obs_stats=True)
+              for c, e, s, o in zip(chasers, escapees, seeds, options)]  # fmt: skip
+    batch = rollout_batch(kw, chasers, escapees, seeds, options, symmetry_weight=0.01, obs_stats=True)
+    _assert_same(single, batch)
+    lengths = {e.length for e in single}
+    if scenario == "sine":  # catches and escapes end episodes at different steps within the batch
+        assert len(lengths) > 3 and {e.end_reason.split(" at ")[0] for e in single} >= {
+            "escapee caught",
+            "escapee escaped",
+        }
+    else:
+        assert lengths == {1000} and all(e.end_reason == "time limit at step 1000" for e in single)
+        assert sum(e.catches for e in single) >= 2  # catches with re-placement inside the batch
+    env.close()
+
+
+def test_the_executors_batch_kinematic_tasks_and_give_the_single_env_episodes():
+    rng = np.random.default_rng(2)
+    kw = {"chaser": "unicycle", "scenario": "learned", "max_steps": 300}
+    chasers, escapees = _mixed_population(8, rng)
+    batched = [EpisodeTask(kw, c, e, 100 + i, None, 0.0) for i, (c, e) in enumerate(zip(chasers, escapees))]
+    laikago = EpisodeTask({"chaser": "laikago", "scenario": "cone", "max_steps": 20}, MLPPolicy(27, 12), None, 5)
+    plain = [
+        EpisodeTask(kw, c, e, 100 + i, None, 0.0, batched=False) for i, (c, e) in enumerate(zip(chasers, escapees))
+    ]
+    assert all(t.batch_key() is not None for t in batched) and laikago.batch_key() is None
+    assert all(t.batch_key() is None for t in plain)
+    mixed = run_tasks([batched[0], laikago, *batched[1:]])
+    assert mixed[1].length == 20  # the Laikago task ran on its own, in its place
+    _assert_same(run_tasks(plain), [mixed[0], *mixed[2:]])
+
+
+def test_cmaes_training_is_the_same_batched_or_not(tmp_path):
+    rows = {}
+    for batched in (True, False):
+        cfg = preset("smoke", batched=batched)
+        trainer = make_algorithm("cmaes-adversarial", cfg, tmp_path / str(batched))
+        trainer.train()
+        trainer.close()
+        rows[batched] = trainer.state.log
+        params = trainer.state.chaser_params
+        rows[f"params{batched}"] = params
+    # CMA-ES ranks candidates: fitness equal to ~1e-15 gives the same ranking, so the same run
+    np.testing.assert_array_equal(rows["paramsTrue"], rows["paramsFalse"])
+    for a, b in zip(rows[True], rows[False], strict=True):
+        assert a["fitness_mean"] == pytest.approx(b["fitness_mean"], abs=RETURN_TOLERANCE)
+        assert a["catches"] == b["catches"] and a["steps"] == b["steps"]
+
+
+def test_batched_parallel_env_rows_are_single_env_episodes():
+    kw = {"chaser": "unicycle", "scenario": "learned", "max_steps": 120}
+    benv = BatchedParallelEnv(4, **kw)
+    obs, infos = benv.reset(seed=7)
+    assert obs["chaser_0"].shape == (4, 5) and obs["escapee_0"].shape == (4, 3) and infos["chaser_0"]["active"].all()
+    singles = [ChaseEscapeEnv(**kw) for _ in range(4)]
+    s_obs = [e.reset(seed=7 + i)[0] for i, e in enumerate(singles)]
+    for i in range(4):
+        np.testing.assert_array_equal(obs["chaser_0"][i], s_obs[i]["chaser_0"])
+    rng = np.random.default_rng(0)
+    totals, s_totals = np.zeros(4), np.zeros(4)
+    while benv.agents:
+        acts = {"chaser_0": rng.uniform(-1, 1, (4, 2)), "escapee_0": rng.uniform(-1, 1, (4, 2))}
+        obs, rew, term, trunc, infos = benv.step(acts)
+        totals += rew["chaser_0"]
+        for i, env in enumerate(singles):
+            if env.agents:
+                _, r, _, tr, _ = env.step({a: acts[a][i] for a in acts})
+                s_totals[i] += r["chaser_0"]
+                assert tr["chaser_0"] == trunc["chaser_0"][i]
+    np.testing.assert_allclose(totals, s_totals, atol=RETURN_TOLERANCE)
+    assert trunc["chaser_0"].all() and not term["chaser_0"].any() and not infos["chaser_0"]["active"].any()
+    with pytest.raises(RuntimeError, match="every episode of the batch is over"):
+        benv.step(acts)
+
+
+def test_batched_api_bad_input_gets_the_single_envs_errors_and_stays_usable():
+    benv = BatchedParallelEnv(3, chaser="unicycle", scenario="cone", max_steps=50)
+    benv.reset(seed=0)
+    good = {"chaser_0": np.zeros((3, 2)), "escapee_0": np.zeros((3, 2))}
+    with pytest.raises(ValueError, match=r"chaser_0: expected actions of shape \(3, 2\) \(one row per episode\), "
+                                         r"got \(2, 2\)"):  # fmt: skip
+        benv.step({**good, "chaser_0": np.zeros((2, 2))})
+    bad = np.zeros((3, 2))
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match=r"escapee_0: expected finite action values, got \[nan, 0.0\] in episode 1"):
+        benv.step({**good, "escapee_0": bad})
+    with pytest.raises(KeyError, match=r"missing \['escapee_0'\], unknown \['escape'\]"):
+        benv.step({"chaser_0": good["chaser_0"], "escape": good["escapee_0"]})
+    with pytest.raises(TypeError, match="chaser_0: expected real-valued actions"):
+        benv.step({**good, "chaser_0": np.full((3, 2), "a")})
+    with pytest.raises(ValueError, match="expected 3 seeds"):
+        benv.reset(seed=[1, 2])
+    with pytest.raises(ValueError, match="kinematic chaser"):
+        BatchedParallelEnv(2, chaser="laikago")
+    obs, *_ = benv.step(good)  # still usable after every error
+    assert obs["chaser_0"].shape == (3, 5) and benv.game.steps.tolist() == [1, 1, 1]
