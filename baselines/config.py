@@ -105,6 +105,9 @@ class CMAESConfig(ConfigMixin):
     mirrored: bool = _f(False, "mirrored (antithetic) sampling: candidates in pairs mean +- sigma z")
     mean_lr: float = _f(1.0, "CMA-ES learning rate of the mean (pycma CMA_cmean)")
     fall_penalty: float = _f(0.0, "subtracted from the chaser's return at its first fall (not in the paper: 0)")
+    fall_time_penalty: float = _f(
+        0.0, "also subtracted at that fall, per second of episode it cuts short (chase mode; not in the paper: 0)"
+    )
     action_repeat: int = _f(1, "0.002 s simulation steps per policy step (1: the policy at 500 Hz)")
     solver_iterations: int = _f(50, "PyBullet solver iterations (PyBullet's default 50)")
 
@@ -112,7 +115,8 @@ class CMAESConfig(ConfigMixin):
         """Keywords of the env every rollout of this run uses (``max_steps`` counts policy steps)."""
         return {"chaser": self.chaser, "scenario": scenario, "mode": mode, "max_steps": self.max_steps,
                 "d_min": self.d_min, "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight,
-                "fall_penalty": self.fall_penalty, "action_repeat": self.action_repeat,
+                "fall_penalty": self.fall_penalty, "fall_time_penalty": self.fall_time_penalty,
+                "action_repeat": self.action_repeat,
                 "num_solver_iterations": self.solver_iterations}  # fmt: skip
 
     def __post_init__(self) -> None:
@@ -120,7 +124,8 @@ class CMAESConfig(ConfigMixin):
         self.check_minimums(
             {"generations": 1, "chase_iterations": 1, "escape_iterations": 1, "escapees_per_generation": 1,
              "chaser_popsize": 2, "escapee_popsize": 2, "chase_rollouts": 1, "escape_rollouts": 1, "max_steps": 1,
-             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "fall_penalty": 0, "action_repeat": 1,
+             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "fall_penalty": 0,
+             "fall_time_penalty": 0, "action_repeat": 1,
              "solver_iterations": 1, "warm_sigma0": 0},
             positive=("sigma0", "d_min"),
         )  # fmt: skip

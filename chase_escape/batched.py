@@ -48,7 +48,7 @@ def is_batchable(env_kwargs: dict[str, Any]) -> bool:
     except (TypeError, ValueError):
         return False
     allowed = {"chaser", "scenario", "mode", "max_steps", "d_min", "catch_bonus", "pose_weight", "fall_penalty",
-               "action_repeat", "escapee", "num_solver_iterations"}  # fmt: skip
+               "fall_time_penalty", "action_repeat", "escapee", "num_solver_iterations"}  # fmt: skip
     return isinstance(cfg, UnicycleConfig) and set(env_kwargs) <= allowed
 
 
@@ -73,6 +73,7 @@ class BatchedGame:
         action_repeat: int = 1,
         escapee: DotBotConfig = DotBotConfig(),
         num_solver_iterations: int = 50,  # accepted for keyword compatibility: nothing is simulated
+        fall_time_penalty: float = 0.0,  # a unicycle never falls
     ) -> None:
         self.chaser_config = chaser_config(chaser)
         if not isinstance(self.chaser_config, UnicycleConfig):

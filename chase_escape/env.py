@@ -60,6 +60,8 @@ class ChaseEscapeEnv(ParallelEnv):
         catch_bonus: w1 of Eq. 1.
         pose_weight: w2 of Eq. 1.
         fall_penalty: subtracted once, at the chaser's first fall in an episode (not in the paper; 0).
+        fall_time_penalty: also subtracted at that fall, per second of the episode it cuts short
+            (``"chase"`` mode; not in the paper; 0).
         action_repeat: 0.002 s simulation steps per env step (1: control at 500 Hz).
         escapee: the dot-bot's numbers.
         render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (GUI).
@@ -89,6 +91,7 @@ class ChaseEscapeEnv(ParallelEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (320, 240),
         num_solver_iterations: int = 50,
+        fall_time_penalty: float = 0.0,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -98,9 +101,9 @@ class ChaseEscapeEnv(ParallelEnv):
             raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
         max_steps = _check_max_steps(max_steps)
         self.render_size = _check_render_size(render_size)
-        fall_penalty = float(fall_penalty)
-        if not (math.isfinite(fall_penalty) and fall_penalty >= 0):
-            raise ValueError(f"fall_penalty: expected a finite number >= 0, got {fall_penalty!r}")
+        for name, value in (("fall_penalty", fall_penalty), ("fall_time_penalty", fall_time_penalty)):
+            if not (isinstance(value, numbers.Real) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
         self.chaser_config = chaser_config(chaser)
         self.scenario = scenario_config(scenario)
         self.default_d_min = _check_d_min(d_min)
@@ -109,7 +112,8 @@ class ChaseEscapeEnv(ParallelEnv):
         self.game = ChaseEscapeGame(
             self.chaser_config, self.scenario, mode, max_steps if max_steps is not None else self.scenario.max_steps,
             self.default_d_min, catch_bonus, pose_weight, fall_penalty, int(action_repeat), escapee,
-            gui=render_mode == "human", num_solver_iterations=num_solver_iterations, visuals=render_mode is not None,
+            fall_time_penalty, gui=render_mode == "human", num_solver_iterations=num_solver_iterations,
+            visuals=render_mode is not None,
         )  # fmt: skip
         g = self.game
         self.mode, self.max_steps, self.dt, self.action_repeat = g.mode, g.max_steps, g.dt, g.action_repeat

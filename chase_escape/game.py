@@ -16,8 +16,7 @@ Actions reach the game already checked and inside ``[-1, 1]``; the game does not
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -32,8 +31,7 @@ MODES = ("chase", "escape")
 END_REASONS = ("chaser fell", "escapee caught", "escapee escaped", "time limit", "physics error")
 
 
-@dataclass(frozen=True)
-class GameStep:
+class GameStep(NamedTuple):
     """What the game reports after ``reset`` or one ``step``.
 
     ``distance`` and ``heading_error`` are measured before any re-placement (the catch is scored
@@ -59,8 +57,8 @@ class GameStep:
     end_reason: str | None = None
     chaser_reward: float = 0.0
     escapee_reward: float = 0.0
-    chaser_terms: dict[str, float] = field(default_factory=dict)
-    escapee_terms: dict[str, float] = field(default_factory=dict)
+    chaser_terms: dict[str, float] = {}  # noqa: RUF012 - never mutated (a NamedTuple field's default)
+    escapee_terms: dict[str, float] = {}  # noqa: RUF012
 
     @property
     def truncated(self) -> bool:
@@ -96,7 +94,8 @@ class ChaseEscapeGame:
         scenario: a scenario config (:mod:`chase_escape.scenarios`).
         mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
         max_steps: episode length in game steps.
-        d_min, catch_bonus, pose_weight, fall_penalty: as :class:`chase_escape.env.ChaseEscapeEnv`.
+        d_min, catch_bonus, pose_weight, fall_penalty, fall_time_penalty: as
+            :class:`chase_escape.env.ChaseEscapeEnv`.
         action_repeat: 0.002-s simulation steps per game step.
         escapee: the dot-bot's numbers.
         gui: open PyBullet's GUI instead of a headless client.
@@ -116,6 +115,7 @@ class ChaseEscapeGame:
         fall_penalty: float = 0.0,
         action_repeat: int = 1,
         escapee: DotBotConfig = DotBotConfig(),
+        fall_time_penalty: float = 0.0,
         gui: bool = False,
         num_solver_iterations: int = 50,
         visuals: bool = True,
@@ -125,7 +125,7 @@ class ChaseEscapeGame:
         self.scenario, self.mode, self.max_steps = scenario, mode, int(max_steps)
         self.d_min = float(d_min)
         self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
-        self.fall_penalty = float(fall_penalty)
+        self.fall_penalty, self.fall_time_penalty = float(fall_penalty), float(fall_time_penalty)
         self.action_repeat = int(action_repeat)
         self.dt = SIM_TIMESTEP * self.action_repeat
         self.world = World(gui=gui, num_solver_iterations=num_solver_iterations)
@@ -178,10 +178,13 @@ class ChaseEscapeGame:
         heading_error = self.heading_error(pose)
         caught = d <= self.d_min
         fell = self.chaser.fallen()
+        fall_cost = self.fall_penalty
+        if self.fall_time_penalty and self.mode == "chase":  # the time this fall cuts short
+            fall_cost += self.fall_time_penalty * (self.max_steps - self.steps) * self.dt
         r_chaser, chaser_terms = chaser_reward(
             self._d_prev, d, heading_error, caught,
             self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
-            fell and not self._has_fallen, self.fall_penalty,
+            fell and not self._has_fallen, fall_cost,
         )  # fmt: skip
         self._has_fallen = self._has_fallen or fell
         r_escapee, escapee_terms = escapee_reward(self._d_prev, d)

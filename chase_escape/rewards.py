@@ -8,9 +8,13 @@ Chaser, Eq. 1::
       - w3 ||pi_p(s_t) - Psi_a(pi_p(Psi_s(s_t)))||   symmetry (needs the policy: applied by the
                                                   rollout API, not by the env)
 
-Not in the paper, off by default (``fall_penalty=0``): ``- w_fall [the chaser falls at t]``, once
-per episode, for the learning-speed presets (``docs/training.md``): without it a fall costs
-nothing once no further catch is possible, and CMA-ES settles on lunging at the first target.
+Not in the paper, off by default (``fall_penalty=0``, ``fall_time_penalty=0``):
+``- (w_fall + w_rest T_rest) [the chaser falls at t]``, once per episode, for the learning-speed
+presets (``docs/training.md``). Without it a fall costs nothing once no further catch is possible,
+and CMA-ES settles on lunging at the first target. ``T_rest`` is the episode time (s) the fall cuts
+short in ``"chase"`` mode, where a fall ends the episode (0 in ``"escape"`` mode): against an
+escapee faster than the chaser every remaining second loses up to its speed in progress reward,
+so with ``w_rest`` >= that speed (m/s) falling can never pay better than standing still.
 
 Escapee: ``r = d_t - d_{t-1}``. Distances are horizontal, base to dot-bot.
 """

@@ -117,3 +117,25 @@ def test_fall_penalty_is_paid_once_at_the_first_fall(make_env):
         parts = ("reward_progress", "reward_catch", "reward_pose", "reward_fall")
         assert rewards["chaser_0"] == pytest.approx(sum(infos["chaser_0"][k] for k in parts))
     assert len(paid) > 10 and paid[0] == -2.5 and all(t == 0.0 for t in paid[1:])  # escape mode runs on
+
+
+@pytest.mark.parametrize("mode", ["chase", "escape"])
+def test_fall_time_penalty_charges_the_episode_time_a_fall_cuts_short(make_env, mode):
+    import pybullet as pb
+
+    env = make_env(chaser="laikago", scenario="cone", mode=mode, max_steps=300, action_repeat=2, fall_penalty=1.0,
+                   fall_time_penalty=2.0)  # fmt: skip
+    env.reset(seed=0)
+    robot = env.chaser
+    pb.resetBasePositionAndOrientation(robot.body, (0, 0, 0.3), pb.getQuaternionFromEuler((1.6, 0, 0)),
+                                       physicsClientId=robot.cid)  # fmt: skip
+    while env.agents:
+        _, _, _, _, infos = env.step({"chaser_0": np.zeros(12), "escapee_0": np.zeros(2)})
+        if infos["chaser_0"]["fell"]:
+            break
+    step = infos["chaser_0"]["step"]
+    rest = (300 - step) * 2 * 0.002 if mode == "chase" else 0.0  # seconds of episode lost (chase mode only)
+    assert 0 < step < 300 and infos["chaser_0"]["reward_fall"] == pytest.approx(-(1.0 + 2.0 * rest), abs=1e-12)
+    assert (not env.agents) == (mode == "chase")
+    with pytest.raises(ValueError, match="fall_time_penalty"):
+        make_env(chaser="unicycle", fall_time_penalty=-1)
