@@ -30,7 +30,8 @@ _LAZY = {
     "play": "rollout", "rollout": "rollout",
     "SCENARIOS": "scenarios", "Circular": "scenarios", "Cone": "scenarios", "Learned": "scenarios",
     "Sine": "scenarios", "StaticZigzag": "scenarios", "Zigzag": "scenarios",
-    "ChaserEnv": "wrappers", "EscapeeEnv": "wrappers",
+    "ChaserEnv": "wrappers", "EscapeeEnv": "wrappers", "ChaserVectorEnv": "vector",
+    "BatchedParallelEnv": "batched",
 }  # fmt: skip
 _SUBMODULES = ("geometry", "scripted")
 
@@ -92,7 +93,9 @@ __all__ = [
     "ESCAPEE",
     "SCENARIOS",
     "ChaseEscapeEnv",
+    "BatchedParallelEnv",
     "ChaserEnv",
+    "ChaserVectorEnv",
     "Circular",
     "Cone",
     "DotBotConfig",

@@ -97,29 +97,46 @@ class BatchedGame:
         n = self.n = len(seeds)
         if n == 0:
             raise ValueError("BatchedGame.reset: expected at least one seed, got none")
-        self.seeds = [None if s is None else int(s) for s in seeds]
-        self.d_min = np.full(n, self.default_d_min) if d_mins is None else np.asarray(d_mins, dtype=np.float64)
-        start = Pose2D(0.0, 0.0, 0.0)
-        self.rngs = [np.random.default_rng(s) for s in self.seeds]
-        self.plans = [self.scenario.begin(rng, start) for rng in self.rngs]
-        self.cx, self.cy, self.cyaw = np.zeros(n), np.zeros(n), np.zeros(n)
-        self.v, self.omega = np.zeros(n), np.zeros(n)
-        e = np.array([plan.place(start) for plan in self.plans], dtype=np.float64).reshape(n, 3)
-        self.ex, self.ey, self.eyaw = e[:, 0].copy(), e[:, 1].copy(), e[:, 2].copy()
-        if isinstance(self.scenario, Sine):  # the scripted target's curve, as arrays
-            self.amp = np.array([p.amplitude for p in self.plans])
-            self.freq = np.array([p.frequency for p in self.plans])
-            self.u = np.array([p.u for p in self.plans])
+        self.seeds: list[int | None] = [None] * n
+        self.rngs: list[np.random.Generator | None] = [None] * n
+        self.plans: list[Any] = [None] * n
+        self.d_min = np.full(n, self.default_d_min)
+        for name in ("cx", "cy", "cyaw", "v", "omega", "ex", "ey", "eyaw", "d_prev", "distance", "heading_error",
+                     "amp", "freq", "u"):  # fmt: skip
+            setattr(self, name, np.zeros(n))
         self.steps = np.zeros(n, dtype=np.int64)
         self.catches = np.zeros(n, dtype=np.int64)
         self.active = np.ones(n, dtype=bool)
-        self.end_reason: list[str | None] = [None] * n
-        self.d_prev = np.hypot(self.ex - self.cx, self.ey - self.cy)
-        self.distance = self.d_prev.copy()
-        self.heading_error = self._heading_error()
         self.caught = np.zeros(n, dtype=bool)
         self.escaped = np.zeros(n, dtype=bool)
+        self.end_reason: list[str | None] = [None] * n
+        self.restart(np.arange(n), seeds, d_mins)
         return self.observations()
+
+    def restart(self, rows: Sequence[int], seeds: Sequence[int | None], d_mins: Sequence[float] | None = None) -> None:
+        """Start new episodes in ``rows`` (seeded ``seeds``), the other rows untouched (autoreset)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        start = Pose2D(0.0, 0.0, 0.0)
+        for k, i in enumerate(rows):
+            seed = None if seeds[k] is None else int(seeds[k])
+            self.seeds[i], self.rngs[i] = seed, np.random.default_rng(seed)
+            self.plans[i] = plan = self.scenario.begin(self.rngs[i], start)
+            self.ex[i], self.ey[i], self.eyaw[i] = plan.place(start)
+            if isinstance(self.scenario, Sine):  # the scripted target's curve, as arrays
+                self.amp[i], self.freq[i], self.u[i] = plan.amplitude, plan.frequency, plan.u
+        self.d_min[rows] = self.default_d_min if d_mins is None else np.asarray(d_mins, dtype=np.float64)
+        for name in ("cx", "cy", "cyaw", "v", "omega"):
+            getattr(self, name)[rows] = 0.0
+        self.steps[rows] = 0
+        self.catches[rows] = 0
+        self.active[rows] = True
+        self.caught[rows] = False
+        self.escaped[rows] = False
+        for i in rows:
+            self.end_reason[i] = None
+        self.d_prev[rows] = np.hypot(self.ex[rows] - self.cx[rows], self.ey[rows] - self.cy[rows])
+        self.distance[rows] = self.d_prev[rows]
+        self.heading_error[rows] = self._heading_error()[rows]
 
     def step(self, chaser_actions: np.ndarray, escapee_actions: np.ndarray) -> dict[str, np.ndarray]:
         """Advance every active episode one env step; returns the rewards ``{agent: (N,)}`` (0 for

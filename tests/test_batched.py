@@ -149,3 +149,37 @@ def test_batched_api_bad_input_gets_the_single_envs_errors_and_stays_usable():
         BatchedParallelEnv(2, chaser="laikago")
     obs, *_ = benv.step(good)  # still usable after every error
     assert obs["chaser_0"].shape == (3, 5) and benv.game.steps.tolist() == [1, 1, 1]
+
+
+@pytest.mark.parametrize("escapee", [["static", "flee"], "learned"])
+def test_chaser_vector_env_is_sync_vector_env_of_chaser_envs(escapee):
+    import gymnasium as gym
+
+    from chase_escape import ChaserEnv
+    from chase_escape.vector import ChaserVectorEnv
+
+    rng = np.random.default_rng(3)
+    if escapee == "learned":
+        escapee = [NamedEscapee(f"mlp{k}", MLPEscapee(MLPPolicy.random(3, 2, rng, 0.5))) for k in range(2)]
+    kw = {"chaser": "unicycle", "max_steps": 60, "escapee": escapee}
+    ours = ChaserVectorEnv(4, **kw)
+    ref = gym.vector.SyncVectorEnv([lambda: ChaserEnv(**kw)] * 4, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    obs, _ = ours.reset(seed=11)
+    ref_obs, _ = ref.reset(seed=11)
+    np.testing.assert_array_equal(obs, ref_obs)
+    ends = 0
+    for _ in range(150):  # several autoresets per row
+        action = rng.uniform(-1, 1, (4, 2))
+        obs, rew, term, trunc, info = ours.step(action)
+        ref_obs, ref_rew, ref_term, ref_trunc, ref_info = ref.step(action)
+        np.testing.assert_allclose(obs, ref_obs, atol=1e-5)
+        np.testing.assert_allclose(rew, ref_rew, atol=RETURN_TOLERANCE)
+        assert (term == ref_term).all() and (trunc == ref_trunc).all()
+        if "final_obs" in ref_info:
+            mask = ref_info["_final_obs"]
+            assert (info["_final_obs"] == mask).all()
+            np.testing.assert_allclose(info["final_obs"][mask], np.stack(ref_info["final_obs"][mask]), atol=1e-5)
+            ends += int(mask.sum())
+    assert ends >= 8
+    with pytest.raises(ValueError, match=r"chaser_0: expected actions of shape \(4, 2\)"):
+        ours.step(np.zeros((3, 2)))
