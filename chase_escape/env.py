@@ -93,6 +93,7 @@ class ChaseEscapeEnv(ParallelEnv):
         num_solver_iterations: int = 50,
         fall_time_penalty: float = 0.0,
     ) -> None:
+        self._keywords = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -235,17 +236,10 @@ class ChaseEscapeEnv(ParallelEnv):
         self._ended = "the env is closed"
 
     def __reduce__(self):
-        # A copy would share this env's PyBullet client: stepping it would move this env's robot and
-        # closing it would disconnect this env. Refuse instead.
-        raise TypeError(
-            "ChaseEscapeEnv cannot be copied or pickled (it owns a PyBullet client); "
-            "make another with chase_escape.parallel_env(**kwargs), or pickle the keywords"
-        )
-
-    def __deepcopy__(self, memo: dict) -> ChaseEscapeEnv:
-        return self.__reduce__()  # raises
-
-    __copy__ = __reduce__
+        # A copy must not share this env's PyBullet client (stepping it would move this env's robot,
+        # closing it would disconnect this env): copying and pickling build a new env from the same
+        # keywords, which is what vector-env builders (SuperSuit's concat_vec_envs_v1) rely on.
+        return (_env_from_keywords, (self._keywords,))
 
     def __del__(self) -> None:
         try:
@@ -286,6 +280,12 @@ class ChaseEscapeEnv(ParallelEnv):
     def _show_markers(self) -> None:
         self.chaser.show()
         _render.place_marker(self.world.client, self.game.escapee_marker, self.escapee.pose, self.escapee.config.height)
+
+
+def _env_from_keywords(keywords: dict[str, Any]) -> ChaseEscapeEnv:
+    """A new env (its own PyBullet client, not reset) from the keywords of another: what copying
+    or unpickling an env gives."""
+    return ChaseEscapeEnv(**keywords)
 
 
 def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:

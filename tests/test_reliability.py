@@ -303,13 +303,17 @@ def test_a_plugin_reusing_a_builtin_name_does_not_break_import(tmp_path):
 
 
 # --- the env ------------------------------------------------------------------------------------
-def test_the_env_cannot_be_copied_onto_its_own_client(make_env):
-    env = make_env(chaser="unicycle", scenario="cone")
-    env.reset(seed=0)
-    for copier in (copy.deepcopy, copy.copy, pickle.dumps):
-        with pytest.raises(TypeError, match="cannot be copied or pickled"):
-            copier(env)
-    env.step({CHASER: np.zeros(2), ESCAPEE: np.zeros(2)})  # still usable
+def test_a_copied_or_unpickled_env_is_a_new_env_with_its_own_client(make_env):
+    env = make_env(chaser="laikago", scenario="cone", max_steps=50, d_min=0.7)
+    first, _ = env.reset(seed=0)
+    for twin in (copy.deepcopy(env), copy.copy(env), pickle.loads(pickle.dumps(env))):
+        assert twin.world.client != env.world.client and twin.d_min == 0.7 and twin.max_steps == 50
+        obs, _ = twin.reset(seed=0)
+        np.testing.assert_array_equal(obs[CHASER], first[CHASER])
+        twin.step({CHASER: np.ones(12), ESCAPEE: np.zeros(2)})
+        twin.close()
+    obs, *_ = env.step({CHASER: np.zeros(12), ESCAPEE: np.zeros(2)})  # untouched by its twins
+    assert env.steps == 1 and np.isfinite(obs[CHASER]).all()
 
 
 @pytest.mark.parametrize("kwargs, message", [
