@@ -1,7 +1,7 @@
 """The registry of training algorithms: what ``chase-escape train``, ``grid`` and ``eval --run`` use.
 
 Each entry names a family (``cmaes``, ``actor-critic`` or ``sb3``), builds its trainer as
-``cls(config, run_dir, resume=False)`` (the contract in :mod:`baselines.base`), and declares its
+``cls(config, run_dir, resume=False)`` (the contract in :mod:`chase_escape_baselines.base`), and declares its
 config class and named presets. Trainers are imported only when built, so listing the algorithms
 needs neither torch nor cma.
 """

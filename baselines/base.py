@@ -1,5 +1,5 @@
 """The algorithm contract every trainer follows, and the run folder they share (lock, run.json,
-checkpoint loading); the registry of algorithms is :mod:`baselines.algorithms`.
+checkpoint loading); the registry of algorithms is :mod:`chase_escape_baselines.algorithms`.
 
 An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers:
 

@@ -46,8 +46,8 @@ def batched_rate(kw: dict, n: int, rng: np.random.Generator) -> float:
 
 
 def cma_iteration_seconds(batched: bool) -> float:
-    from baselines.algorithms import make_algorithm
-    from baselines.presets import preset
+    from chase_escape_baselines.algorithms import make_algorithm
+    from chase_escape_baselines.presets import preset
 
     cfg = preset("demo", executor="serial", batched=batched, eval_every=1000)
     trainer = make_algorithm("cmaes-adversarial", cfg, tempfile.mkdtemp() + "/run")

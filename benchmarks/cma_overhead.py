@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
-from baselines.cmaes import CMAES
 from chase_escape import MLPPolicy
 from chase_escape.evaluation import evaluation_tasks
 from chase_escape.executors import ProcessExecutor
+from chase_escape_baselines.cmaes import CMAES
 
 POPSIZE = 256
 

@@ -38,11 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from baselines.adversarial import CMAESTrainer
-from baselines.presets import preset
 from chase_escape.evaluation import evaluation_tasks
 from chase_escape.metrics import summarize
 from chase_escape.world import SIM_TIMESTEP
+from chase_escape_baselines.adversarial import CMAESTrainer
+from chase_escape_baselines.presets import preset
 
 ZIGZAG_SEED = 7_000_000  # evaluation seeds; training draws its seeds from the run's generator
 SINE_SEED = 8_000_000

@@ -10,8 +10,8 @@ import argparse
 import tempfile
 import time
 
-from baselines.matd3 import MATD3Trainer, NoisyActor, config_for
 from chase_escape.rollout import play
+from chase_escape_baselines.matd3 import MATD3Trainer, NoisyActor, config_for
 
 
 def main() -> None:

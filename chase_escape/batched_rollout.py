@@ -11,6 +11,7 @@ of tasks on a kinematic chaser (:attr:`chase_escape.executors.EpisodeTask.batche
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -140,8 +141,8 @@ def rollout_batch(
             chaser_specs.append("pursuit")
         else:
             chaser_specs.append(pol)
-            if _mlp_key(pol) is None:
-                actors[i] = actor
+            if _mlp_key(pol) is None:  # called per episode: its own copy, as for escapees below
+                actors[i] = ChaserActor(copy.deepcopy(spec))
     chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": _pursuit}, lambda i, o: actors[i].act(o))
 
     # escapees: still ones cost nothing, MLPs batched (their twist scaled as MLPEscapee and EscapeeActor do)
@@ -157,7 +158,9 @@ def rollout_batch(
             e_scales[i] = (policy.limits.max_speed, policy.limits.max_turn_rate)
         else:
             escapee_specs.append(None)
-            e_actors[i] = EscapeeActor(spec, limits, escapee_timeout)
+            # its own copy: episodes of a batch run side by side, and one stateful policy object
+            # (``random``'s generator, a user's memory) shared by several would mix their states
+            e_actors[i] = EscapeeActor(copy.deepcopy(spec), limits, escapee_timeout)
             e_actors[i].reset(escapee_rng(seeds[i]))
     escapee_policy = _PolicyGroups(escapee_specs, {"still": lambda o: np.zeros((len(o), 2))},
                                    lambda i, o: e_actors[i].act(o, last_info[i]))  # fmt: skip

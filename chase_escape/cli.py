@@ -30,8 +30,8 @@ import signal
 import sys
 from pathlib import Path
 
-from baselines.algorithms import ALGORITHMS
-from baselines.base import RunError
+from chase_escape_baselines.algorithms import ALGORITHMS
+from chase_escape_baselines.base import RunError
 
 from . import parallel_env, record_episode
 from .escapees import list_escapees
@@ -59,12 +59,12 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _baselines():
     try:
-        import baselines.algorithms
-        import baselines.grid
-        import baselines.report
+        import chase_escape_baselines.algorithms
+        import chase_escape_baselines.grid
+        import chase_escape_baselines.report
     except ImportError as exc:
         raise SystemExit(f"chase-escape: training needs: pip install 'chase_escape[baselines]' ({exc})") from exc
-    return baselines
+    return chase_escape_baselines
 
 
 def _train(args: argparse.Namespace) -> int:

@@ -6,8 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.algorithms import make_algorithm
-from baselines.presets import preset
 from chase_escape import MLPPolicy, rollout
 from chase_escape.batched import BatchedParallelEnv
 from chase_escape.batched_rollout import rollout_batch
@@ -15,6 +13,8 @@ from chase_escape.env import ChaseEscapeEnv
 from chase_escape.escapees import MLPEscapee, NamedEscapee
 from chase_escape.executors import EpisodeTask, run_tasks
 from chase_escape.scenarios import SCENARIOS
+from chase_escape_baselines.algorithms import make_algorithm
+from chase_escape_baselines.presets import preset
 
 #: numpy's vector exp / atan2 may round the last bit unlike ``math``'s (module docstring)
 RETURN_TOLERANCE = 1e-9
@@ -67,6 +67,16 @@ def test_batch_equals_single_env_episode_by_episode(scenario):
         assert lengths == {1000} and all(e.end_reason == "time limit at step 1000" for e in single)
         assert sum(e.catches for e in single) >= 2  # catches with re-placement inside the batch
     env.close()
+
+
+def test_episodes_sharing_one_stateful_escapee_object_do_not_mix_its_state():
+    from chase_escape.evaluation import resolve_escapee
+
+    shared = resolve_escapee("random")  # one object for every episode, as evaluate() passes it
+    kw = {"chaser": "unicycle", "scenario": "learned", "max_steps": 600}
+    env = ChaseEscapeEnv(**kw)
+    single = [rollout(env, "pursuit", shared, seed) for seed in range(6)]
+    _assert_same(single, rollout_batch(kw, ["pursuit"] * 6, [shared] * 6, list(range(6))))
 
 
 def test_the_executors_batch_kinematic_tasks_and_give_the_single_env_episodes():

@@ -10,14 +10,14 @@ import pickle
 import numpy as np
 import pytest
 
-from baselines.algorithms import make_algorithm
-from baselines.cmaes import CMAES
-from baselines.config import CMAESConfig
-from baselines.presets import preset
 from chase_escape import MLPPolicy, rollout
 from chase_escape.policies import GaitPolicy, RunningMeanStd, TrotGenerator, load_policy
 from chase_escape.records import CHASER, ESCAPEE
 from chase_escape.rollout import play
+from chase_escape_baselines.algorithms import make_algorithm
+from chase_escape_baselines.cmaes import CMAES
+from chase_escape_baselines.config import CMAESConfig
+from chase_escape_baselines.presets import preset
 
 
 # --- observation normalisation ------------------------------------------------------------------

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from baselines.matd3 import MADDPG_SETTINGS, MATD3Trainer, actor_to_policy, config_for
 from chase_escape import MLPPolicy, evaluate
+from chase_escape_baselines.matd3 import MADDPG_SETTINGS, MATD3Trainer, actor_to_policy, config_for
 
 FAST = {"escapee_learns": False, "scenario": "cone", "learning_starts": 1000, "updates_per_step": 1.0,
         "eval_every": 1000, "eval_episodes": 5}  # fmt: skip

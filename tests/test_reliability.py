@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 import chase_escape
-from baselines.algorithms import make_algorithm
-from baselines.base import RunError, RunLock
-from baselines.presets import preset
 from chase_escape import MLPPolicy, evaluate, rollout
 from chase_escape.escapees import make_escapee, register_escapee, unregister_escapee
 from chase_escape.executors import ProcessExecutor
 from chase_escape.records import CHASER, ESCAPEE
+from chase_escape_baselines.algorithms import make_algorithm
+from chase_escape_baselines.base import RunError, RunLock
+from chase_escape_baselines.presets import preset
 
 SMOKE = preset("smoke")
 
@@ -76,7 +76,7 @@ def test_another_algorithm_never_overwrites_a_run(tmp_path):
     out = tmp_path / "run"
     _train_briefly("cmaes-adversarial", out)
     before = (out / "run.json").read_text()
-    from baselines.algorithms import default_config
+    from chase_escape_baselines.algorithms import default_config
 
     for algo in ("sb3-ppo", "matd3"):
         with pytest.raises(RunError, match="already holds a cmaes-adversarial run"):

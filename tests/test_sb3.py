@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.algorithms import default_config, make_algorithm
 from chase_escape import MLPPolicy, evaluate
+from chase_escape_baselines.algorithms import default_config, make_algorithm
 
 
 @pytest.mark.parametrize("algo,steps", [("sb3-ppo", 2048), ("sb3-sac", 300)])  # PPO rolls out 2048 steps at a time

@@ -11,15 +11,16 @@ from pathlib import Path
 
 import pytest
 
-from baselines.algorithms import ALGORITHMS, default_config, make_algorithm
 from chase_escape import cli
+from chase_escape_baselines.algorithms import ALGORITHMS, default_config, make_algorithm
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("chase_escape", "baselines")
+PACKAGES = {"chase_escape": "chase_escape", "baselines": "chase_escape_baselines"}  # folder: installed name
 
 
 def _module_name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    parts[0] = PACKAGES[parts[0]]
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
@@ -49,7 +50,7 @@ def _imports(path: Path, modules: set[str]) -> set[str]:
 
 
 def test_no_import_cycle_in_the_packages():
-    files = [p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")]
+    files = [p for folder in PACKAGES for p in (ROOT / folder).rglob("*.py")]
     modules = {_module_name(p) for p in files}
     graph = {_module_name(p): _imports(p, modules) for p in files}
     # a module imports its package's __init__ implicitly; that edge is part of any real cycle too
@@ -137,3 +138,12 @@ def test_eval_run_works_on_every_algorithms_run(tmp_path, capsys, algo):
 def test_eval_run_on_a_folder_without_a_run_is_one_clear_error(tmp_path, capsys):
     assert cli.main(["eval", "--run", str(tmp_path)]) == 2
     assert "no run.json" in capsys.readouterr().err
+
+
+def test_the_trainers_install_as_chase_escape_baselines_not_baselines():
+    import chase_escape_baselines
+
+    assert Path(chase_escape_baselines.__file__).parent == ROOT / "baselines"
+    code = "import chase_escape_baselines.algorithms, sys; print('baselines' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd="/", check=True).stdout
+    assert out.strip() == "False"  # nothing of ours takes the name OpenAI Baselines installs under

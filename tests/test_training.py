@@ -11,13 +11,13 @@ import time
 import numpy as np
 import pytest
 
-from baselines.adversarial import plan_stages
-from baselines.algorithms import make_algorithm
-from baselines.base import RunError
-from baselines.cmaes import CMAES
-from baselines.config import CMAESConfig
-from baselines.presets import preset
 from chase_escape import MLPPolicy, evaluate
+from chase_escape_baselines.adversarial import plan_stages
+from chase_escape_baselines.algorithms import make_algorithm
+from chase_escape_baselines.base import RunError
+from chase_escape_baselines.cmaes import CMAES
+from chase_escape_baselines.config import CMAESConfig
+from chase_escape_baselines.presets import preset
 
 
 def _history(run_dir):
