@@ -8,6 +8,7 @@ needs neither torch nor cma.
 
 from __future__ import annotations
 
+import importlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,38 +16,30 @@ from typing import Any
 
 from .base import Algorithm, RunError
 
+#: Per family, where its trainer and config classes live ("module:attr", imported when first used).
+_FAMILIES = {
+    "cmaes": (".adversarial:CMAESTrainer", ".config:CMAESConfig"),
+    "actor-critic": (".matd3:MATD3Trainer", ".matd3:MATD3Config"),
+    "sb3": (".sb3:SB3Trainer", ".sb3:SB3Config"),
+}
+
+
+def _load(ref: str) -> Any:
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module, __package__), attr)
+
 
 @dataclass(frozen=True)
 class AlgorithmSpec:
     name: str
-    family: str  # "cmaes", "actor-critic" or "sb3"
+    family: str  # a key of _FAMILIES
     default_preset: str
 
     def trainer_class(self) -> type:
-        if self.family == "cmaes":
-            from .adversarial import CMAESTrainer
-
-            return CMAESTrainer
-        if self.family == "actor-critic":
-            from .matd3 import MATD3Trainer
-
-            return MATD3Trainer
-        from .sb3 import SB3Trainer
-
-        return SB3Trainer
+        return _load(_FAMILIES[self.family][0])
 
     def config_class(self) -> type:
-        if self.family == "cmaes":
-            from .config import CMAESConfig
-
-            return CMAESConfig
-        if self.family == "actor-critic":
-            from .matd3 import MATD3Config
-
-            return MATD3Config
-        from .sb3 import SB3Config
-
-        return SB3Config
+        return _load(_FAMILIES[self.family][1])
 
     def presets(self) -> dict[str, Any]:
         """The named starting configs of this algorithm."""
@@ -58,9 +51,7 @@ class AlgorithmSpec:
             from .matd3 import config_for
 
             return {"default": config_for(self.name)}  # MADDPG: MATD3 with its three settings changed
-        from .sb3 import SB3Config
-
-        return {"default": SB3Config()}
+        return {"default": self.config_class()()}
 
     def build(self, config: Any, run_dir: str | Path, resume: bool = False) -> Algorithm:
         return self.trainer_class()(self.name, config, run_dir, resume=resume)
