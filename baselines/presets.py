@@ -4,10 +4,13 @@
 - ``small``: Algorithm 1 on the Laikago in about an hour on 2 cores, with what the
   learning-speed benchmark selected (docs/training.md, docs/results.md): the paper's MLP at
   125 Hz (``action_repeat=4``, the PD loop still at 500 Hz) over 6-s episodes
-  (``max_steps=750``), and a fall penalty of 2 (without it every configuration we measured
-  settled on lunging at the first target and falling), population 32 with one rollout per
-  candidate, 150 / 80 / 80 chaser iterations, 15 iterations for each of 4 escapees per
-  generation (2 held out), and no symmetry term (w3 = 0.0005 made the population fall at once).
+  (``max_steps=750``), a fall penalty of 2 (without it every configuration we measured settled
+  on lunging at the first target and falling) plus 2 per second of episode a fall cuts short
+  (``fall_time_penalty``: against escapees faster than the chaser, an early fall otherwise beats
+  walking, and generations 2 and 3 collapsed into falling), later generations warm-started at
+  ``warm_sigma0=0.03``, population 32 with one rollout per candidate, 150 / 80 / 80 chaser
+  iterations, 15 iterations for each of 4 escapees per generation (2 held out), and no symmetry
+  term (w3 = 0.0005 made the population fall at once).
 - ``demo``: the README's main job: Algorithm 1 in full (3 generations, learned escapees, held-out
   set) on the unicycle chaser, about 5 minutes on 2 cores.
 - ``smoke``: seconds, for tests.
@@ -32,6 +35,8 @@ PRESETS: dict[str, CMAESConfig] = {
         max_steps=750,
         action_repeat=4,
         fall_penalty=2.0,
+        fall_time_penalty=2.0,
+        warm_sigma0=0.03,
         symmetry_weight=0.0,
         eval_every=10,
         eval_episodes=10,
