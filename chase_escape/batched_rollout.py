@@ -114,6 +114,7 @@ def rollout_batch(
     """Episode ``i``: ``rollout(env(**env_kwargs), chasers[i], escapees[i], seeds[i], options[i], ...)``,
     all stepped together in one :class:`BatchedGame` (see the module docstring for what is equal)."""
     from . import scripted
+    from .env import _check_action
     from .escapees import MLPEscapee, NamedEscapee, StaticEscapee
     from .rollout import ChaserActor, EscapeeActor, escapee_name, escapee_rng
 
@@ -143,7 +144,8 @@ def rollout_batch(
             chaser_specs.append(pol)
             if _mlp_key(pol) is None:  # called per episode: its own copy, as for escapees below
                 actors[i] = ChaserActor(copy.deepcopy(spec))
-    chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": _pursuit}, lambda i, o: actors[i].act(o))
+    chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": _pursuit},
+                                  lambda i, o: _check_action(CHASER, actors[i].act(o), (2,)))  # fmt: skip
 
     # escapees: still ones cost nothing, MLPs batched (their twist scaled as MLPEscapee and EscapeeActor do)
     names, escapee_specs, e_actors, e_scales = [], [], {}, np.ones((n, 2))

@@ -79,6 +79,12 @@ def test_episodes_sharing_one_stateful_escapee_object_do_not_mix_its_state():
     _assert_same(single, rollout_batch(kw, ["pursuit"] * 6, [shared] * 6, list(range(6))))
 
 
+def test_a_chaser_callable_with_a_wrong_action_gets_the_single_envs_error():
+    kw = {"chaser": "unicycle", "scenario": "cone", "max_steps": 20}
+    with pytest.raises(ValueError, match=r"chaser_0: expected an action of shape \(2,\), got shape \(3,\)"):
+        rollout_batch(kw, [lambda obs: np.zeros(3)], [None], [0])
+
+
 def test_the_executors_batch_kinematic_tasks_and_give_the_single_env_episodes():
     rng = np.random.default_rng(2)
     kw = {"chaser": "unicycle", "scenario": "learned", "max_steps": 300}
