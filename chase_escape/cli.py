@@ -240,6 +240,9 @@ def _terminate(signum: int, frame: object) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # A command started in the background by a non-interactive shell (`cmd &`, CI scripts)
+    # inherits SIGINT as ignored: a Ctrl-C or `kill -INT` sent to it on purpose must still stop it.
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.func(args)
@@ -262,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
 
 
 if __name__ == "__main__":

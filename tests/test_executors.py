@@ -55,8 +55,8 @@ def test_laikago_pool_matches_serial():
 
 
 def test_killed_pool_worker_does_not_lose_the_evaluation(policy):
-    episodes = 120
-    expected = _returns(evaluate(ENV, policy, ESCAPEES, episodes=episodes))
+    episodes = 120  # episode by episode (batched=False): batched, they could all end before the kill
+    expected = _returns(evaluate(ENV, policy, ESCAPEES, episodes=episodes, batched=False))
     ex = ProcessExecutor(workers=2)
     killed = []
 
@@ -72,7 +72,7 @@ def test_killed_pool_worker_does_not_lose_the_evaluation(policy):
     killer = threading.Thread(target=kill_one_worker)
     killer.start()
     with pytest.warns(UserWarning, match="a worker died"):
-        got = _returns(evaluate(ENV, policy, ESCAPEES, episodes=episodes, executor=ex))
+        got = _returns(evaluate(ENV, policy, ESCAPEES, episodes=episodes, executor=ex, batched=False))
     killer.join()
     ex.close()
     assert killed and ex.restarts >= 1
