@@ -77,7 +77,6 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
             seeds = list(seed)
         self._row_rngs = [np.random.default_rng(s) for s in seeds]  # each row's ChaserEnv np_random
         self._which = np.zeros(self.num_envs, dtype=np.int64)
-        self._episode_seeds = [0] * self.num_envs
         self.game.reset([0] * self.num_envs)
         self._d_min_option = (options or {}).get("d_min")
         self._start(np.arange(self.num_envs))
@@ -109,9 +108,8 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
         seeds = []
         for i in rows:
             rng = self._row_rngs[i]
-            self._episode_seeds[i] = episode_seed = int(rng.integers(2**31))
+            seeds.append(int(rng.integers(2**31)))
             self._which[i] = int(rng.integers(len(self._specs)))
-            seeds.append(episode_seed)
         d_mins = None if self._d_min_option is None else [float(self._d_min_option)] * len(rows)
         self.game.restart(rows, seeds, d_mins)
         for i, seed in zip(rows, seeds):
