@@ -21,6 +21,7 @@ PettingZoo-style API over the batch (dicts of arrays, one row per episode); see 
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -47,9 +48,7 @@ def is_batchable(env_kwargs: dict[str, Any]) -> bool:
         cfg = chaser_config(env_kwargs.get("chaser", "laikago"))
     except (TypeError, ValueError):
         return False
-    allowed = {"chaser", "scenario", "mode", "max_steps", "d_min", "catch_bonus", "pose_weight", "fall_penalty",
-               "fall_time_penalty", "action_repeat", "escapee", "num_solver_iterations"}  # fmt: skip
-    return isinstance(cfg, UnicycleConfig) and set(env_kwargs) <= allowed
+    return isinstance(cfg, UnicycleConfig) and set(env_kwargs) <= _GAME_KEYWORDS
 
 
 class BatchedGame:
@@ -254,6 +253,10 @@ class BatchedGame:
         return x_w, y_w, _wrap(0.0 + np.arctan(slope))
 
 
+#: the env keywords a BatchedGame takes (render options are not among them)
+_GAME_KEYWORDS = frozenset(inspect.signature(BatchedGame).parameters)
+
+
 def _check_batch_actions(agent: str, actions: np.ndarray, active: np.ndarray, n: int, dim: int) -> np.ndarray:
     """The env's action rule on a batch: real, shape ``(n, dim)``, finite; clipped to [-1, 1]."""
     arr = np.asarray(actions)
@@ -334,7 +337,7 @@ class BatchedParallelEnv:
         a_c = _check_batch_actions(CHASER, actions[CHASER], active, self.num_envs, 2)
         a_e = _check_batch_actions(ESCAPEE, actions[ESCAPEE], active, self.num_envs, 2)
         rewards = self.game.step(a_c, a_e)
-        ended = [r for r in self.game.end_reason]
+        ended = self.game.end_reason
         self._truncated = np.array([r == "time limit" for r in ended])
         self._terminated = np.array([r is not None and r != "time limit" for r in ended])
         if not self.game.active.any():
