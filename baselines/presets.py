@@ -13,6 +13,12 @@
   term (w3 = 0.0005 made the population fall at once).
 - ``demo``: the README's main job: Algorithm 1 in full (3 generations, learned escapees, held-out
   set) on the unicycle chaser, about 5 minutes on 2 cores.
+- ``agile``: the paper's protocol structure (3 generations, K = 8 escapees per generation with 4
+  held out: 8 + 8 adversaries) on the agile kinematic chaser (``chase_escape.robots.agile``), the
+  chaser budget shared equally by the hand-designed baselines (``cmaes-cone`` ... train for the
+  sum of the chase iterations), the fall terms of ``small`` (without them the chaser learned to
+  sprint into turns and tip over: 34 % falls on the sine curves against 0 % with them, same
+  budget); minutes per run on 2 cores (``chase-escape reproduce``).
 - ``smoke``: seconds, for tests.
 """
 
@@ -53,6 +59,21 @@ PRESETS: dict[str, CMAESConfig] = {
         max_steps=2000,
         eval_every=5,
         eval_episodes=10,
+    ),
+    "agile": CMAESConfig(
+        chaser="agile",
+        chase_iterations=(60, 50, 50),
+        escape_iterations=20,
+        escapees_per_generation=8,
+        heldout_per_generation=4,
+        chaser_popsize=24,
+        escapee_popsize=16,
+        chase_rollouts=4,
+        max_steps=2000,
+        fall_penalty=2.0,
+        fall_time_penalty=2.0,
+        eval_every=5,
+        eval_episodes=20,
     ),
     "smoke": CMAESConfig(
         chaser="unicycle",

@@ -1,9 +1,10 @@
-"""The kinematic game batched: N unicycle-chaser episodes stepped as arrays (VMAS style).
+"""The kinematic game batched: N unicycle- or agile-chaser episodes stepped as arrays (VMAS style).
 
 :class:`BatchedGame` holds N episodes of the game of :mod:`chase_escape.game` for the kinematic
-unicycle chaser, every scenario included (``learned`` with the escapee acting, ``sine`` with its
+chasers (the unicycle, and the agile chaser with its acceleration bounds and tip-over rule),
+every scenario included (``learned`` with the escapee acting, ``sine`` with its
 scripted target), and steps them together: chaser and dot-bot kinematics, observations, catches,
-escapes, time limits and the reward terms of Eq. 1 are numpy expressions over the batch.
+escapes, falls, time limits and the reward terms of Eq. 1 are numpy expressions over the batch.
 Placements stay per episode: episode ``i`` keeps its own ``numpy.random.Generator`` seeded with
 ``seeds[i]`` and its own scenario plan, and draws only at reset and at its catches, so episode
 ``i`` of a batch is the episode the single env plays with seed ``seeds[i]``.
@@ -30,7 +31,7 @@ import numpy as np
 
 from .geometry import Pose2D
 from .records import CHASER, ESCAPEE
-from .robots import DotBotConfig, UnicycleConfig, chaser_config
+from .robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
 from .scenarios import Sine, scenario_config
 from .world import SIM_TIMESTEP
 
@@ -48,7 +49,7 @@ def is_batchable(env_kwargs: dict[str, Any]) -> bool:
         cfg = chaser_config(env_kwargs.get("chaser", "laikago"))
     except (TypeError, ValueError):
         return False
-    return isinstance(cfg, UnicycleConfig) and set(env_kwargs) <= _GAME_KEYWORDS
+    return isinstance(cfg, KINEMATIC_CHASERS) and set(env_kwargs) <= _GAME_KEYWORDS
 
 
 class BatchedGame:
@@ -72,11 +73,14 @@ class BatchedGame:
         action_repeat: int = 1,
         escapee: DotBotConfig = DotBotConfig(),
         num_solver_iterations: int = 50,  # accepted for keyword compatibility: nothing is simulated
-        fall_time_penalty: float = 0.0,  # a unicycle never falls
+        fall_time_penalty: float = 0.0,
     ) -> None:
         self.chaser_config = chaser_config(chaser)
-        if not isinstance(self.chaser_config, UnicycleConfig):
-            raise ValueError(f"BatchedGame: expected a kinematic chaser ('unicycle'), got {self.chaser_config.name!r}")
+        if not isinstance(self.chaser_config, KINEMATIC_CHASERS):
+            raise ValueError(
+                f"BatchedGame: expected a kinematic chaser ('unicycle', 'agile'), got {self.chaser_config.name!r}"
+            )
+        self.agile = isinstance(self.chaser_config, AgileConfig)
         if mode not in ("chase", "escape"):
             raise ValueError(f"mode: expected one of ('chase', 'escape'), got {mode!r}")
         if int(action_repeat) < 1:
@@ -85,6 +89,8 @@ class BatchedGame:
         self.max_steps = int(max_steps if max_steps is not None else self.scenario.max_steps)
         self.default_d_min = float(d_min)
         self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
+        self.mode = mode
+        self.fall_penalty, self.fall_time_penalty = float(fall_penalty), float(fall_time_penalty)
         self.action_repeat = int(action_repeat)
         self.dt = SIM_TIMESTEP * self.action_repeat
         self.escapee_config = escapee
@@ -108,6 +114,8 @@ class BatchedGame:
         self.active = np.ones(n, dtype=bool)
         self.caught = np.zeros(n, dtype=bool)
         self.escaped = np.zeros(n, dtype=bool)
+        self.fallen = np.zeros(n, dtype=bool)  # the agile chaser is down (sticky until reset)
+        self.fall_step = np.full(n, -1)  # the step of the first fall, -1 for none
         self.end_reason: list[str | None] = [None] * n
         self.restart(np.arange(n), seeds, d_mins)
         return self.observations()
@@ -131,6 +139,8 @@ class BatchedGame:
         self.active[rows] = True
         self.caught[rows] = False
         self.escaped[rows] = False
+        self.fallen[rows] = False
+        self.fall_step[rows] = -1
         for i in rows:
             self.end_reason[i] = None
         self.d_prev[rows] = np.hypot(self.ex[rows] - self.cx[rows], self.ey[rows] - self.cy[rows])
@@ -144,8 +154,9 @@ class BatchedGame:
         a = np.asarray(chaser_actions, dtype=np.float64)
         act = self.active.copy()  # the episodes this step advances (self.active changes below)
         c = self.chaser_config
-        v = np.where(act, c.max_speed * 0.5 * (a[:, 0] + 1.0), self.v)
-        omega = np.where(act, c.max_turn_rate * a[:, 1], self.omega)
+        v_cmd = np.where(act, c.max_speed * 0.5 * (a[:, 0] + 1.0), self.v)
+        omega_cmd = np.where(act, c.max_turn_rate * a[:, 1], self.omega)
+        v, omega, fallen = (self.v, self.omega, self.fallen) if self.agile else (v_cmd, omega_cmd, self.fallen)
         acts = self.scenario.escapee_acts
         if acts:
             ea = np.asarray(escapee_actions, dtype=np.float64)
@@ -153,7 +164,13 @@ class BatchedGame:
         dt = SIM_TIMESTEP
         cx, cy, cyaw, ex, ey, eyaw = self.cx, self.cy, self.cyaw, self.ex, self.ey, self.eyaw
         for _ in range(self.action_repeat):
-            cx, cy, cyaw = cx + v * np.cos(cyaw) * dt, cy + v * np.sin(cyaw) * dt, _wrap(cyaw + omega * dt)
+            if self.agile:  # robots.agile.Agile.sim_step on arrays
+                v, omega, fallen, moving = self._agile_twist(v, omega, v_cmd, omega_cmd, fallen, act, dt)
+                cx = np.where(moving, cx + v * np.cos(cyaw) * dt, cx)
+                cy = np.where(moving, cy + v * np.sin(cyaw) * dt, cy)
+                cyaw = np.where(moving, _wrap(cyaw + omega * dt), cyaw)
+            else:
+                cx, cy, cyaw = cx + v * np.cos(cyaw) * dt, cy + v * np.sin(cyaw) * dt, _wrap(cyaw + omega * dt)
             if acts:
                 ex, ey, eyaw = ex + ev * np.cos(eyaw) * dt, ey + ev * np.sin(eyaw) * dt, _wrap(eyaw + ew * dt)
             elif isinstance(self.scenario, Sine):
@@ -163,6 +180,10 @@ class BatchedGame:
         self.ex, self.ey, self.eyaw = keep(ex, self.ex), keep(ey, self.ey), keep(eyaw, self.eyaw)
         self.v, self.omega = v, omega
         self.steps = self.steps + act
+        fell = fallen & act
+        first_fall = fell & ~self.fallen
+        self.fallen = fallen
+        self.fall_step = np.where(first_fall, self.steps, self.fall_step)
 
         d = np.hypot(self.ex - self.cx, self.ey - self.cy)
         heading_error = self._heading_error()
@@ -170,15 +191,21 @@ class BatchedGame:
         progress = np.exp(-np.abs(heading_error)) * (self.d_prev - d)
         catch = np.where(caught, self.catch_bonus, 0.0)
         pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
-        r_chaser = progress + catch + pose + 0.0  # the fall term: a unicycle never falls
+        fall_cost = self.fall_penalty
+        if self.fall_time_penalty and self.mode == "chase":  # the time this fall cuts short
+            fall_cost = fall_cost + self.fall_time_penalty * (self.max_steps - self.steps) * self.dt
+        r_chaser = progress + catch + pose + np.where(first_fall, -fall_cost, 0.0)
         r_escapee = d - self.d_prev
         d_next = d.copy()
         escaped = np.zeros(self.n, dtype=bool)
         reasons: list[str | None] = [None] * self.n
+        if self.mode == "chase":
+            for i in np.flatnonzero(fell):
+                reasons[i] = "chaser fell"
         for i in np.flatnonzero(caught):  # rare: per-episode placement draws
             self.catches[i] += 1
             if self.scenario.end_on_catch:
-                reasons[i] = "escapee caught"
+                reasons[i] = reasons[i] or "escapee caught"
             else:
                 x, y, yaw = self.plans[i].place(Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])))
                 self.ex[i], self.ey[i], self.eyaw[i] = x, y, yaw
@@ -226,7 +253,7 @@ class BatchedGame:
             "chaser_speed": float(self.v[i]),
             "caught": bool(self.caught[i]),
             "catches": int(self.catches[i]),
-            "fell": False,
+            "fell": bool(self.fallen[i]),
             "escaped": bool(self.escaped[i]),
             "d_min": float(self.d_min[i]),
             "step": int(self.steps[i]),
@@ -234,6 +261,20 @@ class BatchedGame:
             "escapee_pose": Pose2D(float(self.ex[i]), float(self.ey[i]), float(self.eyaw[i])),
             "physics_error": False,
         }
+
+    def _agile_twist(self, v, omega, v_cmd, omega_cmd, fallen, act, dt):
+        """One simulation step of the agile chaser's twist: acceleration bounds, then the tip-over
+        rule (``robots.agile``); returns ``(v, omega, fallen, moving)``."""
+        c = self.chaser_config
+        dv, dw = c.max_accel * dt, c.max_turn_accel * dt
+        up = act & ~fallen
+        v_new = v + np.minimum(np.maximum(v_cmd - v, -dv), dv)
+        w_new = omega + np.minimum(np.maximum(omega_cmd - omega, -dw), dw)
+        tips = up & (np.abs(v_new * w_new) > c.tip_lateral_accel)
+        moving = up & ~tips
+        v = np.where(moving, v_new, np.where(tips, 0.0, v))
+        omega = np.where(moving, w_new, np.where(tips, 0.0, omega))
+        return v, omega, fallen | tips, moving
 
     def _heading_error(self) -> np.ndarray:
         return _wrap(np.arctan2(self.ey - self.cy, self.ex - self.cx) - self.cyaw)
@@ -349,6 +390,7 @@ class BatchedParallelEnv:
         g = self.game
         common = {"distance": g.distance.copy(), "heading_error": g.heading_error.copy(), "chaser_speed": g.v.copy(),
                   "caught": g.caught.copy(), "catches": g.catches.copy(), "escaped": g.escaped.copy(),
+                  "fell": g.fallen.copy(),
                   "d_min": g.d_min.copy(), "step": g.steps.copy(), "active": g.active.copy()}  # fmt: skip
         return {CHASER: dict(common), ESCAPEE: dict(common)}
 

@@ -134,7 +134,10 @@ def rollout_batch(
         actor = ChaserActor(spec)
         pol = actor.policy
         if getattr(pol, "obs_dim", 5) != 5:
-            raise ValueError(f"chaser policy: expects {pol.obs_dim}-D observations, but the unicycle observes 5-D")
+            raise ValueError(
+                f"chaser policy: expects {pol.obs_dim}-D observations, but the "
+                f"{game.chaser_config.name} chaser observes 5-D"
+            )
         if symmetry_weight and actor.stateful:
             raise ValueError(f"symmetry_weight={symmetry_weight}: a chaser with episode state ({actor.name}) cannot "
                              "be queried twice per step; use symmetry_weight=0")  # fmt: skip
@@ -177,7 +180,7 @@ def rollout_batch(
     first_catch = np.full(n, -1)
     obs_sum = np.zeros((n, 5)) if obs_stats else None
     obs_sq = np.zeros((n, 5)) if obs_stats else None
-    unicycle = game.chaser_config
+    kinematic = game.chaser_config  # unicycle or agile: the same command map
     while game.active.any():
         active = game.active.copy()
         o_c = obs[CHASER]
@@ -197,8 +200,8 @@ def rollout_batch(
             m = chaser_policy(mirrored_obs, active, 2)
             m[:, 1] = -m[:, 1]
             m = np.minimum(np.maximum(m, -1.0), 1.0)
-            d0 = unicycle.max_speed * 0.5 * (a_c[:, 0] + 1.0) - unicycle.max_speed * 0.5 * (m[:, 0] + 1.0)
-            d1 = unicycle.max_turn_rate * a_c[:, 1] - unicycle.max_turn_rate * m[:, 1]
+            d0 = kinematic.max_speed * 0.5 * (a_c[:, 0] + 1.0) - kinematic.max_speed * 0.5 * (m[:, 0] + 1.0)
+            d1 = kinematic.max_turn_rate * a_c[:, 1] - kinematic.max_turn_rate * m[:, 1]
             sym = np.sqrt(d0 * d0 + d1 * d1)
         rewards = game.step(a_c, a_e)
         r_c = rewards[CHASER] - symmetry_weight * sym if symmetry_weight else rewards[CHASER]
@@ -223,7 +226,8 @@ def rollout_batch(
         episodes.append(Episode(
             seed=seeds[i], returns={CHASER: float(returns_c[i]), ESCAPEE: float(returns_e[i])}, length=length,
             catches=int(game.catches[i]), first_catch_step=None if first_catch[i] < 0 else int(first_catch[i]),
-            fall_step=None, escaped=bool(game.escaped[i]), end_reason=f"{game.end_reason[i]} at step {length}",
+            fall_step=None if game.fall_step[i] < 0 else int(game.fall_step[i]), escaped=bool(game.escaped[i]),
+            end_reason=f"{game.end_reason[i]} at step {length}",
             symmetry_penalty=float(sums[i, 3]), mean_distance=float(sums[i, 0] / m), mean_speed=float(sums[i, 1] / m),
             mean_heading_error=float(sums[i, 2] / m), escapee=names[i],
             obs_stats=(length, obs_sum[i], obs_sq[i]) if obs_stats and length else None,

@@ -12,6 +12,11 @@
   held-out adversaries.
 - ``chase-escape grid --algo matd3 --grid actor_lr=1e-3,3e-4 --grid tau=0.005,0.01``: one training
   run per grid point, through the executors, and a table of the results.
+- ``chase-escape cross-eval --policy cone=runs/cone --policy adversary=runs/adv --adversaries
+  runs/adv/ensemble``: the paper's Table I; ``chase-escape sine --policy ...``: Table II (top) and
+  Fig. 6; ``chase-escape unseen --policy ... --escapees runs/adv/heldout``: Table II (bottom).
+- ``chase-escape reproduce --robot agile --out runs/repro``: train the paper's five chasers with
+  equal budgets plus MADDPG and MATD3, then run the three tables (resumable).
 - ``chase-escape escapees``: list every escapee name (built-ins, registered, entry points).
 - ``chase-escape spaces``: print each agent's observation and action space.
 
@@ -146,6 +151,60 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _paper_table(args: argparse.Namespace) -> int:
+    tables = _baselines_module("paper_tables")
+    from .executors import make_executor
+
+    chasers = [tables.chaser_entry(item) for item in args.policy]
+    if not chasers:
+        raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
+    executor = make_executor(args.executor, workers=args.workers)
+    try:
+        if args.command == "cross-eval":
+            result = tables.cross_eval(chasers, tables.escapee_set(args.adversaries), args.episodes, executor,
+                                       args.robot, _diagonal(args.diagonal))  # fmt: skip
+            markdown = tables.cross_eval_markdown(result)
+        elif args.command == "sine":
+            result = tables.sine_test(chasers, args.episodes, executor, args.robot)
+            markdown = tables.table_ii_markdown(result)
+            if args.plot_seeds:
+                png = tables.plot_sine_trajectories(chasers, args.plot_seeds, Path(args.out) / "sine_trajectories.png",
+                                                    args.robot, executor)  # fmt: skip
+                markdown += f"\n\nTrajectories (Fig. 6): {png}"
+        else:
+            result = tables.unseen_test(chasers, tables.escapee_set(args.escapees), args.episodes, executor, args.robot)
+            markdown = tables.table_ii_markdown(result)
+    finally:
+        executor.close()
+    js, _ = tables.write_result(result, markdown, args.out, args.command.replace("-", "_"))
+    print(markdown)
+    print(f"results: {js}")
+    return 0
+
+
+def _diagonal(items: list[str]) -> dict[str, str] | None:
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        col, sep, row = item.partition("=")
+        if not sep:
+            raise ValueError(f"--diagonal: expected COLUMN=LABEL (e.g. Adversary=pi_adversary), got {item!r}")
+        out[col] = row
+    return out
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    reproduce = _baselines_module("reproduce")
+    print(reproduce.reproduce(args.out, args.robot, args.episodes, args.budget_scale, args.set, args.seed))
+    return 0
+
+
+def _baselines_module(name: str):
+    _baselines()
+    return importlib.import_module(f"chase_escape_baselines.{name}")
+
+
 def _escapees(args: argparse.Namespace) -> int:
     for module in args.imports:
         importlib.import_module(module)
@@ -214,6 +273,46 @@ def build_parser() -> argparse.ArgumentParser:
     gr.add_argument("--workers", type=int, default=2)
     gr.set_defaults(func=_grid)
 
+    tables = {"cross-eval": "Table I: every chaser in every training environment, normalised rewards",
+              "sine": "Table II (top) and Fig. 6: chasing targets along 100 sine curves",
+              "unseen": "Table II (bottom): chasing held-out adversaries"}  # fmt: skip
+    table_cmds = []
+    for name, help_text in tables.items():
+        cmd = sub.add_parser(name, help=help_text, description=help_text)
+        cmd.add_argument("--policy", action="append", default=[], metavar="LABEL=SPEC",
+                         help="a chaser row: LABEL=PATH (a policy .npz or a run folder) or 'pursuit' "
+                              "(repeat)")  # fmt: skip
+        cmd.add_argument("--robot", choices=sorted(CHASERS), help="chaser robot (default: the one the policies name)")
+        cmd.add_argument("--episodes", type=int, default=100, help="episodes per table entry (paper: 100)")
+        cmd.add_argument("--out", default=f"runs/{name}", help="folder for the JSON and markdown (and PNG)")
+        cmd.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
+        cmd.add_argument("--workers", type=int, default=2)
+        cmd.set_defaults(func=_paper_table)
+        table_cmds.append(cmd)
+    table_cmds[0].add_argument("--adversaries", action="append", required=True, metavar="ESCAPEES",
+                               help="the Adversary column's escapees: a folder of .npz (a run's ensemble/), "
+                                    "an .npz or a name (repeat)")  # fmt: skip
+    table_cmds[0].add_argument("--diagonal", action="append", default=[], metavar="COLUMN=LABEL",
+                               help="the row that is a column's own (default: the row labelled as the "
+                                    "column)")  # fmt: skip
+    table_cmds[1].add_argument("--plot-seeds", type=int, nargs="*", default=[0, 1, 2, 3],
+                               help="sine curves (seeds) to draw as Fig. 6 (none: no plot)")  # fmt: skip
+    table_cmds[2].add_argument("--escapees", action="append", required=True, metavar="ESCAPEES",
+                               help="held-out adversaries: a folder of .npz (a run's heldout/), an .npz or "
+                                    "a name")  # fmt: skip
+
+    rep_cmd = sub.add_parser("reproduce", help="train the paper's chasers with equal budgets, then its tables")
+    rep_cmd.add_argument("--robot", choices=("agile", "laikago"), default="agile")
+    rep_cmd.add_argument("--out", default="runs/reproduce")
+    rep_cmd.add_argument("--episodes", type=int, default=100, help="episodes per table entry")
+    rep_cmd.add_argument("--budget-scale", type=float, default=1.0,
+                         help="multiply the CMA-ES iterations by this (e.g. 0.1 to try it; the actor-critic "
+                              "runs follow pi_adversary's wall-clock)")  # fmt: skip
+    rep_cmd.add_argument("--seed", type=int, default=0)
+    rep_cmd.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                         help="override a field of every CMA-ES run's config")  # fmt: skip
+    rep_cmd.set_defaults(func=_reproduce)
+
     esc = sub.add_parser("escapees", help="list the escapee names")
     esc.set_defaults(func=_escapees)
 
@@ -224,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     for cmd in (ev, esc, tr):
         cmd.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                          help="import MODULE first (it may register escapees)")  # fmt: skip
-    for cmd in (demo, ev, tr, gr, esc, spaces):
+    for cmd in (demo, ev, tr, gr, esc, spaces, rep_cmd, *table_cmds):
         cmd.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     return parser
 

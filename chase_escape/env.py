@@ -1,19 +1,21 @@
 """ChaseEscapeEnv: the chase-and-escape game of Tang, Tan and Harada as a PettingZoo ``ParallelEnv``.
 
-A chaser (the Unitree Laikago quadruped in PyBullet, or a kinematic unicycle) tries to come within
+A chaser (the Unitree Laikago quadruped in PyBullet, a kinematic unicycle, or the agile kinematic
+chaser: a unicycle with bounded accelerations that tips over in hard turns) tries to come within
 ``d_min`` of an escapee dot-bot.
 
 ==================  =========================================================================
 agents              ``["chaser_0", "escapee_0"]``
 chaser action       ``Box(-1, 1, (12,))`` Laikago: desired angles ``q_ref + 0.5 a`` (rad), PD
-                    control; ``Box(-1, 1, (2,))`` unicycle: ``v = 3 (a0+1)/2`` m/s, ``w = 1.5 a1``
+                    control; ``Box(-1, 1, (2,))`` unicycle: ``v = 3 (a0+1)/2`` m/s, ``w = 1.5 a1``;
+                    agile: the same form commands a twist reached under acceleration bounds
 chaser observation  Laikago 27-D: 12 joint angles (rad), 12 joint velocities x 0.1 (rad/s),
-                    escapee position in the base frame (3, m). Unicycle 5-D: ``v, w``, escapee (3)
+                    escapee position in the base frame (3, m). Unicycle / agile 5-D: ``v, w``, escapee (3)
 escapee action      ``Box(-1, 1, (2,))``: twist ``(v, w) = (2 a0 m/s, 2 a1 rad/s)``; used only in
                     the ``learned`` scenario (elsewhere validated, then ignored)
 escapee observation 3-D: chaser base (x, y) in the dot-bot's frame (m), chaser heading minus the
                     dot-bot's (rad)
-state               chaser state (Laikago 37, unicycle 5), escapee (x, y, yaw), step / max_steps
+state               chaser state (Laikago 37, unicycle 5, agile 6), escapee (x, y, yaw), step / max_steps
 rewards             Eq. 1 for the chaser (symmetry term left to the rollout API), d_t - d_{t-1}
                     for the escapee; every term by name in ``infos``
 ==================  =========================================================================
@@ -51,7 +53,8 @@ class ChaseEscapeEnv(ParallelEnv):
     """Chaser vs escapee over PyBullet.
 
     Args:
-        chaser: ``"laikago"``, ``"unicycle"`` or a ``LaikagoConfig`` / ``UnicycleConfig``.
+        chaser: ``"laikago"``, ``"unicycle"``, ``"agile"`` or a ``LaikagoConfig`` / ``UnicycleConfig`` /
+            ``AgileConfig``.
         scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"zigzag"``, ``"sine"``,
             ``"learned"`` or a scenario config (see :mod:`chase_escape.scenarios`).
         mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).

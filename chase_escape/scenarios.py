@@ -18,6 +18,8 @@ name               placement                                                    
                    A in [2, 4] m, w in [0.1 pi, pi] rad/m; ends on catch, or
                    on escape when d > 3 m
 ``learned``        as ``cone``; the escapee agent's actions move the dot-bot    the agent   2000
+``unseen``         as ``learned``, but a catch ends the episode and a time-out   the agent   10000
+                   counts as an escape (the held-out test, Table II bottom)
 =================  ==========================================================  ==========  =====
 
 In the placement scenarios a catch re-places the escapee and the episode goes on.
@@ -144,6 +146,18 @@ class Learned(Cone):
 
 
 @dataclass(frozen=True)
+class Unseen(Learned):
+    """The held-out adversary test (paper Sec. V-E): ``learned`` placement and escapee, one catch
+    ends the episode, a time-out is an escape (as on the sine curves)."""
+
+    name: ClassVar[str] = "unseen"
+    end_on_catch: ClassVar[bool] = True
+    # The paper gives no length for this test; the sine test's 20 s. In 4 s a 2.5 m/s chaser
+    # cannot close a 2-3 m gap on a 2 m/s target fleeing straight (it takes 4-6 s).
+    max_steps: int = 10000
+
+
+@dataclass(frozen=True)
 class Zigzag:
     """Zigzag vertices drawn at reset in the chaser's start frame, served in order on each catch."""
 
@@ -186,7 +200,7 @@ class Sine:
 
 
 ScenarioConfig = Union[Cone, Zigzag, Sine]
-SCENARIOS: dict[str, type] = {cls.name: cls for cls in (StaticZigzag, Cone, Circular, Zigzag, Sine, Learned)}
+SCENARIOS: dict[str, type] = {cls.name: cls for cls in (StaticZigzag, Cone, Circular, Zigzag, Sine, Learned, Unseen)}
 
 
 def scenario_config(scenario: str | ScenarioConfig, **overrides: Any) -> ScenarioConfig:

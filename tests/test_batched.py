@@ -63,6 +63,9 @@ def test_batch_equals_single_env_episode_by_episode(scenario):
             "escapee caught",
             "escapee escaped",
         }
+    elif scenario == "unseen":  # a catch ends the episode; a time-out is an escape
+        assert len(lengths) > 1 and any(e.end_reason.startswith("escapee caught") for e in single)
+        assert all(e.escaped for e in single if e.end_reason.startswith("time limit"))
     else:
         assert lengths == {1000} and all(e.end_reason == "time limit at step 1000" for e in single)
         assert sum(e.catches for e in single) >= 2  # catches with re-placement inside the batch

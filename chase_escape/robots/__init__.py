@@ -1,6 +1,6 @@
 """Chaser robots and the escapee dot-bot.
 
-A chaser is chosen by name (``"laikago"``, ``"unicycle"``) or by passing its frozen config
+A chaser is chosen by name (``"laikago"``, ``"unicycle"``, ``"agile"``) or by passing its frozen config
 dataclass (e.g. ``LaikagoConfig(kp=200)``); :func:`chaser_config` resolves either.
 """
 
@@ -9,12 +9,15 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Union
 
+from .agile import Agile, AgileConfig
 from .dotbot import DotBot, DotBotConfig, unicycle_step
 from .laikago import Laikago, LaikagoConfig
 from .unicycle import Unicycle, UnicycleConfig
 
-ChaserConfig = Union[LaikagoConfig, UnicycleConfig]
-CHASERS: dict[str, type] = {"laikago": LaikagoConfig, "unicycle": UnicycleConfig}
+ChaserConfig = Union[LaikagoConfig, UnicycleConfig, AgileConfig]
+CHASERS: dict[str, type] = {"laikago": LaikagoConfig, "unicycle": UnicycleConfig, "agile": AgileConfig}
+#: the chasers without physics: the batched game (chase_escape.batched) steps them as arrays
+KINEMATIC_CHASERS = (UnicycleConfig, AgileConfig)
 
 
 def chaser_config(chaser: str | ChaserConfig, **overrides: Any) -> ChaserConfig:
@@ -24,18 +27,21 @@ def chaser_config(chaser: str | ChaserConfig, **overrides: Any) -> ChaserConfig:
             raise ValueError(f"chaser: expected one of {sorted(CHASERS)}, got {chaser!r}")
         chaser = CHASERS[chaser]()
     elif not isinstance(chaser, tuple(CHASERS.values())):
-        raise TypeError(f"chaser: expected a name or LaikagoConfig / UnicycleConfig, got {chaser!r}")
+        raise TypeError(f"chaser: expected a name or LaikagoConfig / UnicycleConfig / AgileConfig, got {chaser!r}")
     return dataclasses.replace(chaser, **overrides) if overrides else chaser
 
 
 def chaser_dims(chaser: str | ChaserConfig) -> tuple[int, int]:
     """``(observation size, action size)`` of a chaser, without building a world for it."""
-    robot = {LaikagoConfig: Laikago, UnicycleConfig: Unicycle}[type(chaser_config(chaser))]
+    robot = {LaikagoConfig: Laikago, UnicycleConfig: Unicycle, AgileConfig: Agile}[type(chaser_config(chaser))]
     return robot.own_obs_dim + 3, robot.action_dim
 
 
 __all__ = [
     "CHASERS",
+    "KINEMATIC_CHASERS",
+    "Agile",
+    "AgileConfig",
     "ChaserConfig",
     "DotBot",
     "DotBotConfig",

@@ -1,0 +1,166 @@
+"""The paper's comparison end to end (Sec. V): train its five chasers with equal chaser budgets,
+MADDPG and MATD3 for the wall-clock of pi_adversary, then Table I, Table II and Fig. 6.
+
+=================  ======================  ====================================================
+row                trainer                 what it trains against
+=================  ======================  ====================================================
+``cone``           ``cmaes-cone``          still targets in the cone (one chase stage)
+``circular``       ``cmaes-circular``      still targets on the full ring
+``zigzag``         ``cmaes-zigzag``        still targets on zigzag vertices
+``single``         ``cmaes-single``        Algorithm 1, each generation against its newest adversary
+``adversary``      ``cmaes-adversarial``   Algorithm 1 against the adversary ensemble
+``maddpg``         ``maddpg``              both agents learning, for pi_adversary's wall-clock
+``matd3``          ``matd3``               the same with MATD3
+``pursuit``        none (scripted)         pure pursuit at full speed
+=================  ======================  ====================================================
+
+The five CMA-ES chasers share one config (the robot's preset: ``agile`` or ``small``), so each
+gets the same chaser budget: ``sum(chase_iterations)`` CMA iterations of ``chaser_popsize`` x
+``chase_rollouts`` episodes of ``max_steps`` steps (Algorithm 1 spends its escapee training on
+top). The tables test every row against pi_adversary's trained ensemble (Table I's Adversary
+column) and its held-out adversaries (Table II, bottom).
+
+Every run lives in its own folder under ``out`` and resumes from its checkpoint; a finished run
+is not touched again, so ``chase-escape reproduce`` run again after a stop continues where it was.
+``reproduce.json`` says which runs have finished, their env steps and wall-clock.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from chase_escape.checkpoint import atomic_write_bytes
+
+from . import paper_tables
+from .algorithms import default_config, make_algorithm
+
+CMAES_ROWS = {"cone": "cmaes-cone", "circular": "cmaes-circular", "zigzag": "cmaes-zigzag",
+              "single": "cmaes-single", "adversary": "cmaes-adversarial"}  # fmt: skip
+ACTOR_CRITIC_ROWS = ("maddpg", "matd3")
+ROBOT_PRESETS = {"agile": "agile", "laikago": "small"}
+#: the actor-critic runs on the agile chaser: control at 50 Hz over the paper's 4-s episodes
+ACTOR_CRITIC_FIELDS = {"agile": {"action_repeat": 10, "max_steps": 200}, "laikago": {}}
+
+
+def cmaes_config(robot: str, budget_scale: float = 1.0, overrides: list[str] = (), seed: int = 0) -> Any:
+    """The config every CMA-ES row trains with (the robot's preset, scaled, then ``overrides``)."""
+    if robot not in ROBOT_PRESETS:
+        raise ValueError(f"--robot: expected one of {sorted(ROBOT_PRESETS)}, got {robot!r}")
+    cfg = default_config("cmaes-adversarial", ROBOT_PRESETS[robot])
+    if budget_scale != 1.0:
+        if not budget_scale > 0:
+            raise ValueError(f"--budget-scale: expected a positive number, got {budget_scale!r}")
+        cfg = dataclasses.replace(
+            cfg,
+            chase_iterations=tuple(max(1, round(n * budget_scale)) for n in cfg.chase_iterations),
+            escape_iterations=max(1, round(cfg.escape_iterations * budget_scale)),
+        )
+    return dataclasses.replace(cfg.override(list(overrides)), seed=seed)
+
+
+def _status(out: Path) -> dict[str, Any]:
+    path = out / "reproduce.json"
+    return json.loads(path.read_text()) if path.exists() else {"runs": {}}
+
+
+def _save_status(out: Path, status: dict[str, Any]) -> None:
+    atomic_write_bytes(out / "reproduce.json", json.dumps(status, indent=1).encode())
+
+
+def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
+    """Train one run to its end (resuming it if it has a checkpoint); its steps and wall-clock."""
+    resume = (run_dir / "checkpoint.pkl").exists()
+    trainer = make_algorithm(algo, cfg, run_dir, resume=resume)
+    try:
+        finished = trainer.train()
+        if hasattr(trainer, "save_policies"):
+            trainer.save_policies()
+        state = trainer.state
+        return {"algo": algo, "finished": bool(finished), "env_steps": int(state.steps),
+                "wall_clock_s": round(float(state.seconds), 1), "folder": str(run_dir)}  # fmt: skip
+    finally:
+        trainer.close()
+
+
+def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, overrides: list[str] = (),
+              seed: int = 0) -> dict[str, Any]:  # fmt: skip
+    """Train every row that has not finished yet (module docstring); returns ``reproduce.json``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    status = _status(out)
+    cfg = cmaes_config(robot, budget_scale, overrides, seed)
+    status.update(robot=robot, budget_scale=budget_scale, overrides=list(overrides), seed=seed,
+                  cmaes_config=json.loads(cfg.to_json()))  # fmt: skip
+    # pi_adversary first: the actor-critic runs get its wall-clock
+    for row in ("adversary", "cone", "circular", "zigzag", "single"):
+        if status["runs"].get(row, {}).get("finished"):
+            continue
+        print(f"== {row}: {CMAES_ROWS[row]} ({robot})", flush=True)
+        status["runs"][row] = _train(CMAES_ROWS[row], cfg, out / row)
+        _save_status(out, status)
+    budget = status["runs"]["adversary"]["wall_clock_s"]
+    for row in ACTOR_CRITIC_ROWS:
+        if status["runs"].get(row, {}).get("finished"):
+            continue
+        print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
+        ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, episodes=10**7,
+                                 max_seconds=budget, **ACTOR_CRITIC_FIELDS[robot])  # fmt: skip
+        status["runs"][row] = _train(row, ac, out / row)
+        _save_status(out, status)
+    return status
+
+
+def chaser_rows(out: str | Path) -> list[paper_tables.ChaserEntry]:
+    """The tables' rows: every trained chaser under ``out`` (``pi_<row>``) and scripted pursuit."""
+    out = Path(out)
+    rows = [paper_tables.chaser_entry(f"pi_{row}={out / row / 'chaser.npz'}")
+            for row in (*CMAES_ROWS, *ACTOR_CRITIC_ROWS) if (out / row / "chaser.npz").exists()]  # fmt: skip
+    return [*rows, paper_tables.chaser_entry("pursuit")]
+
+
+def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any = None,
+               plot_seeds: tuple[int, ...] = (0, 1, 2, 3)) -> str:  # fmt: skip
+    """Table I, Table II (both halves) and Fig. 6 for the rows under ``out``, in ``out/tables``."""
+    out = Path(out)
+    tables = out / "tables"
+    chasers = chaser_rows(out)
+    adversary = out / "adversary"
+    cross = paper_tables.cross_eval(chasers, paper_tables.escapee_set([str(adversary / "ensemble")]), episodes,
+                                    executor, robot)  # fmt: skip
+    sine = paper_tables.sine_test(chasers, episodes, executor, robot)
+    unseen = paper_tables.unseen_test(chasers, paper_tables.escapee_set([str(adversary / "heldout")]), episodes,
+                                      executor, robot)  # fmt: skip
+    png = paper_tables.plot_sine_trajectories(chasers, plot_seeds, tables / "sine_trajectories.png", robot, executor)
+    parts = []
+    for name, result, markdown in (("cross_eval", cross, paper_tables.cross_eval_markdown(cross)),
+                                   ("sine", sine, paper_tables.table_ii_markdown(sine)),
+                                   ("unseen", unseen, paper_tables.table_ii_markdown(unseen))):  # fmt: skip
+        paper_tables.write_result(result, markdown, tables, name)
+        parts.append(markdown)
+    text = (f"## Table I: cross evaluation\n\n{parts[0]}\n\n## Table II (top): sine curves\n\n{parts[1]}\n\n"
+            f"## Table II (bottom): unseen adversaries\n\n{parts[2]}\n\nFig. 6: {png}\n")  # fmt: skip
+    atomic_write_bytes(tables / "tables.md", text.encode())
+    return text
+
+
+def reproduce(out: str | Path, robot: str = "agile", episodes: int = 100, budget_scale: float = 1.0,
+              overrides: list[str] = (), seed: int = 0) -> str:  # fmt: skip
+    """:func:`train_all`, then :func:`run_tables` on the pool executor; the printed report."""
+    from chase_escape.executors import make_executor
+
+    t0 = time.perf_counter()
+    status = train_all(out, robot, budget_scale, overrides, seed)
+    executor = make_executor("pool", workers=status["cmaes_config"]["workers"])
+    try:
+        text = run_tables(out, robot, episodes, executor)
+    finally:
+        executor.close()
+    runs = "\n".join(f"- {row}: {r['algo']}, {r['env_steps']:,} env steps, {r['wall_clock_s'] / 60:.1f} min"
+                     for row, r in status["runs"].items())  # fmt: skip
+    return (
+        f"{text}\n## Runs\n\n{runs}\n\nthis invocation: {(time.perf_counter() - t0) / 60:.1f} min; tables: {out}/tables"
+    )

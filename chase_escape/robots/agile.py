@@ -1,0 +1,107 @@
+"""An agile kinematic chaser: a unicycle with bounded accelerations that tips over in hard turns.
+
+The unicycle chaser (:mod:`.unicycle`) changes speed and heading rate instantly and cannot fall,
+so nothing it learns trades speed against sharp turns, the trade-off the paper's agility tests
+(Sec. V, Table II) are about. This model keeps the unicycle's pose equations and adds the three
+limits a legged robot has (the numbers are the Laikago's measured envelope, docs/env.md):
+
+- forward acceleration: ``|dv/dt| <= max_accel`` (speeding up and braking);
+- turning acceleration: ``|domega/dt| <= max_turn_accel``;
+- tip-over: the chaser falls when its lateral (centripetal) acceleration ``|v omega|`` exceeds
+  ``tip_lateral_accel``; never at or below it. A fall ends the episode in ``"chase"`` mode, as for
+  the Laikago; a fallen chaser stays down (``v = omega = 0``) until the next reset.
+
+Action ``a`` in ``[-1, 1]^2`` commands ``v* = max_speed (a0 + 1) / 2`` and
+``omega* = max_turn_rate a1``; every 0.002-s simulation step moves ``v`` and ``omega`` toward the
+command by at most ``max_accel dt`` and ``max_turn_accel dt``, then checks the tip-over rule, then
+advances the pose with the dot-bot's unicycle equations. Observation 5-D as the unicycle's:
+its current ``v``, ``omega`` and the target in its frame (3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import Pose2D
+from ..world import World
+from .dotbot import unicycle_step
+from .unicycle import Unicycle
+
+
+@dataclass(frozen=True)
+class AgileConfig:
+    """Attributes (defaults: the Laikago envelope measured in docs/env.md):
+    max_speed: top forward speed (m/s).
+    max_accel: bound on |dv/dt| (m/s^2).
+    max_turn_rate: |omega| bound (rad/s).
+    max_turn_accel: bound on |domega/dt| (rad/s^2).
+    tip_lateral_accel: the chaser falls when |v omega| exceeds this (m/s^2).
+    height: height (m) of its reference point, level with the dot-bot.
+    """
+
+    name = "agile"
+    max_speed: float = 2.5
+    max_accel: float = 3.5
+    max_turn_rate: float = 2.3
+    max_turn_accel: float = 12.0
+    tip_lateral_accel: float = 4.5
+    height: float = 0.25
+
+    def __post_init__(self) -> None:
+        for key in ("max_speed", "max_accel", "max_turn_rate", "max_turn_accel", "tip_lateral_accel"):
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"AgileConfig.{key}: expected a positive finite number, got {value!r}")
+
+    def build(self, world: World, visuals: bool = True) -> Agile:
+        return Agile(world, self)
+
+
+def agile_twist(v: float, omega: float, command: np.ndarray, cfg: AgileConfig, dt: float) -> tuple[float, float]:
+    """The twist after one step of ``dt`` toward ``command = (v*, omega*)`` under the acceleration bounds."""
+    dv_max, dw_max = cfg.max_accel * dt, cfg.max_turn_accel * dt
+    v = v + min(max(float(command[0]) - v, -dv_max), dv_max)
+    omega = omega + min(max(float(command[1]) - omega, -dw_max), dw_max)
+    return v, omega
+
+
+def tips_over(v: float, omega: float, cfg: AgileConfig) -> bool:
+    """The tip-over rule: lateral acceleration ``|v omega|`` strictly above the limit."""
+    return abs(v * omega) > cfg.tip_lateral_accel
+
+
+class Agile(Unicycle):
+    """The agile chaser (see the module docstring); state ``x, y, yaw, v, omega, fallen``."""
+
+    state_dim = 6
+
+    def reset(self) -> None:
+        super().reset()
+        self.has_fallen = False
+
+    def sim_step(self, command: np.ndarray, dt: float) -> None:
+        if self.has_fallen:
+            return
+        v, omega = agile_twist(self.v, self.omega, command, self.config, dt)
+        if tips_over(v, omega, self.config):
+            self.has_fallen = True
+            self.v = self.omega = 0.0
+            return
+        self.v, self.omega = v, omega
+        self.pose = unicycle_step(self.pose, v, omega, dt)
+
+    def fallen(self) -> bool:
+        return self.has_fallen
+
+    def lateral_acceleration(self) -> float:
+        """``v omega`` (m/s^2): what the tip-over rule bounds."""
+        return self.v * self.omega
+
+    def state(self) -> np.ndarray:
+        return np.array((*self.pose, self.v, self.omega, float(self.has_fallen)))
+
+    def pose2d(self) -> Pose2D:
+        return self.pose

@@ -1,0 +1,212 @@
+"""The paper's evaluations: Table II's metrics on hand-made episodes (a catch, a fall, an escape by
+distance, an escape by time-out, heading error and speed from known motion), Table I's
+normalisation on a hand-made reward matrix, and the three table commands end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from chase_escape import rollout
+from chase_escape.cli import main
+from chase_escape.env import ChaseEscapeEnv
+from chase_escape.geometry import Pose2D
+from chase_escape.metrics import summarize
+from chase_escape.robots import AgileConfig
+from chase_escape.scenarios import Sine, Unseen
+from chase_escape.world import SIM_TIMESTEP
+from chase_escape_baselines import paper_tables
+
+DT = SIM_TIMESTEP
+FULL_SPEED, STAND = (lambda obs: np.array([1.0, 0.0])), (lambda obs: np.array([-1.0, 0.0]))
+
+
+class _Still:
+    """A target standing at ``pose`` (placed there at reset and after a catch)."""
+
+    def __init__(self, pose: Pose2D) -> None:
+        self.pose = pose
+
+    def place(self, chaser: Pose2D) -> Pose2D:
+        return self.pose
+
+    def move(self, pose: Pose2D, dt: float) -> Pose2D:
+        return pose
+
+
+class _Receding(_Still):
+    """A target starting at ``pose`` and running along +x at ``speed``."""
+
+    def __init__(self, pose: Pose2D, speed: float) -> None:
+        super().__init__(pose)
+        self.speed = speed
+
+    def move(self, pose: Pose2D, dt: float) -> Pose2D:
+        return Pose2D(pose.x + self.speed * dt, pose.y, pose.yaw)
+
+
+@dataclass(frozen=True)
+class StillAt(Unseen):
+    """The ``unseen`` rules (a catch ends the episode, a time-out is an escape), a still target at (x, y)."""
+
+    x: float = 1.0
+    y: float = 0.0
+
+    def begin(self, rng, chaser_start):
+        return _Still(Pose2D(self.x, self.y, 0.0))
+
+
+@dataclass(frozen=True)
+class RunningAway(Sine):
+    """The sine test's rules (escape beyond 3 m), the target 2 m ahead running straight away."""
+
+    def begin(self, rng, chaser_start):
+        return _Receding(Pose2D(2.0, 0.0, 0.0), self.speed)
+
+
+def _episode(chaser, scenario, policy, max_steps):
+    env = ChaseEscapeEnv(chaser=chaser, scenario=scenario, max_steps=max_steps)
+    try:
+        return rollout(env, policy, "static", seed=0)
+    finally:
+        env.close()
+
+
+def test_a_catch_its_step_distance_speed_and_heading_from_known_motion():
+    # The unicycle at 3 m/s straight at a still target 1 m ahead: at step k it is 1 - 0.006 k away,
+    # caught at the first k with 1 - 0.006 k <= 0.5.
+    ep = _episode("unicycle", StillAt(x=1.0), FULL_SPEED, 500)
+    k = math.ceil(0.5 / (3.0 * DT) - 1e-9)
+    assert (ep.outcome, ep.length, ep.first_catch_step, ep.end_reason) == ("catch", k, k, f"escapee caught at step {k}")
+    assert ep.mean_speed == pytest.approx(3.0)
+    assert ep.mean_heading_error == pytest.approx(0.0, abs=1e-12)
+    assert ep.mean_distance == pytest.approx(np.mean([1.0 - 3.0 * DT * i for i in range(1, k + 1)]), abs=1e-9)
+
+
+def test_heading_error_and_an_escape_by_time_out():
+    # Standing still, the target 1 m to the left: theta = pi/2 every step; not caught in time -> escape.
+    ep = _episode("unicycle", StillAt(x=0.0, y=1.0), STAND, 40)
+    assert (ep.outcome, ep.length, ep.escaped, ep.end_reason) == ("escape", 40, True, "time limit at step 40")
+    assert ep.mean_heading_error == pytest.approx(math.pi / 2)
+    assert (ep.mean_distance, ep.mean_speed) == (pytest.approx(1.0), 0.0)
+
+
+def test_an_escape_by_distance():
+    # Standing still, the target 2 m ahead running away at 2 m/s: gone past 3 m after 0.5 s.
+    ep = _episode("unicycle", RunningAway(), STAND, 10_000)
+    x, k = 2.0, 0
+    while x <= 3.0:  # the target's x, accumulated as the plan moves it (d > 3 m is the rule, not d >= 3)
+        x, k = x + 2.0 * DT, k + 1
+    assert (ep.outcome, ep.length, ep.escaped) == ("escape", k, True)
+    assert ep.end_reason == f"escapee escaped at step {k}"
+
+
+def test_a_fall_of_the_agile_chaser_at_the_first_step_over_the_lateral_limit():
+    cfg = AgileConfig()
+    hard_turn = lambda obs: np.array([1.0, 1.0])  # noqa: E731
+    ep = _episode(cfg, StillAt(x=30.0), hard_turn, 2000)
+    v = w = 0.0  # the rule, stepped by hand: twist toward (2.5, 2.3) under the acceleration bounds
+    k = 0
+    while abs(v * w) <= cfg.tip_lateral_accel:
+        v = min(v + cfg.max_accel * DT, cfg.max_speed)
+        w = min(w + cfg.max_turn_accel * DT, cfg.max_turn_rate)
+        k += 1
+    assert (ep.outcome, ep.fall_step, ep.length) == ("fall", k, k)
+    assert ep.end_reason == f"chaser fell at step {k}"
+
+
+def test_table_ii_rates_classify_each_episode_by_what_came_first():
+    catch = _episode("unicycle", StillAt(x=1.0), FULL_SPEED, 500)
+    timeout = _episode("unicycle", StillAt(x=0.0, y=1.0), STAND, 40)
+    fall = _episode(AgileConfig(), StillAt(x=30.0), lambda obs: np.array([1.0, 1.0]), 2000)
+    s = summarize([catch, timeout, fall, catch])
+    assert (s["catch_rate"], s["fall_rate"], s["escape_rate"]) == (50.0, 25.0, 25.0)
+    assert s["mean_speed"] == pytest.approx((2 * catch.mean_speed + timeout.mean_speed + fall.mean_speed) / 4)
+
+
+def test_table_i_normalisation_on_a_hand_made_reward_matrix():
+    raw = {
+        "pi_cone": {"Cone": 2.0, "Circular": 1.0, "Zigzag": 3.0, "Adversary": 0.5},
+        "pi_adversary": {"Cone": 3.0, "Circular": 2.0, "Zigzag": 1.5, "Adversary": 2.0},
+        "pursuit": {"Cone": 1.0, "Circular": 4.0, "Zigzag": -3.0, "Adversary": 1.0},
+    }
+    diagonal = {"Cone": "pi_cone", "Circular": "pi_circular", "Zigzag": "pi_cone", "Adversary": "pi_adversary"}
+    out = paper_tables.normalise(raw, diagonal)
+    # Circular's own row is missing: left out, named
+    assert out["unnormalised"] == ["Circular"]
+    assert out["normalised"]["pi_adversary"] == {"Cone": 1.5, "Zigzag": 0.5, "Adversary": 1.0}
+    assert out["normalised"]["pursuit"] == {"Cone": 0.5, "Zigzag": -1.0, "Adversary": 0.5}
+    assert out["average"]["pi_cone"] == pytest.approx((1.0 + 1.0 + 0.25) / 3)
+    # a non-positive diagonal entry would flip the column's order: not normalised
+    raw["pi_cone"]["Zigzag"] = -1.0
+    assert "Zigzag" in paper_tables.normalise(raw, diagonal)["unnormalised"]
+    assert paper_tables.default_diagonal(["pi_cone", "Adversary", "pursuit"]) == {"Cone": "pi_cone",
+                                                                                  "Adversary": "Adversary"}  # fmt: skip
+
+
+def _committed_rows(root: Path) -> list[str]:
+    return [f"--policy=pi_{r}={root / r / 'chaser.npz'}" for r in ("cone", "adversary")] + ["--policy=pursuit"]
+
+
+AGILE = Path(__file__).resolve().parents[1] / "docs" / "results" / "agile_reproduction"
+
+
+@pytest.mark.skipif(not (AGILE / "adversary" / "chaser.npz").exists(), reason="needs docs/results/agile_reproduction")
+def test_the_three_table_commands_on_committed_policies(tmp_path, capsys):
+    rows = _committed_rows(AGILE)
+    common = ["--episodes", "4", "--executor", "serial"]
+    assert main(["cross-eval", *rows, "--adversaries", str(AGILE / "adversary" / "ensemble"), *common,
+                 "--out", str(tmp_path)]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    assert "| pi_adversary |" in text and "| pursuit |" in text and "Average" in text
+    table = json.loads((tmp_path / "cross_eval.json").read_text())
+    assert table["normalised"]["pi_cone"]["Cone"] == pytest.approx(1.0)  # its own column's diagonal
+    assert table["normalised"]["pi_adversary"]["Adversary"] == pytest.approx(1.0)
+    assert main(["sine", *rows, *common, "--plot-seeds", "0", "--out", str(tmp_path)]) == 0
+    sine = json.loads((tmp_path / "sine.json").read_text())
+    assert set(sine["rows"]) == {"pi_cone", "pi_adversary", "pursuit"}
+    assert all(r["episodes"] == 4 for r in sine["rows"].values()) and (tmp_path / "sine_trajectories.png").exists()
+    assert main(["unseen", *rows, "--escapees", str(AGILE / "adversary" / "heldout"), *common,
+                 "--out", str(tmp_path)]) == 0  # fmt: skip
+    unseen = json.loads((tmp_path / "unseen.json").read_text())
+    assert len(unseen["escapees"]) == 4 and unseen["scenario"] == "unseen"
+
+
+def test_table_commands_report_bad_input_in_one_line(tmp_path, capsys):
+    assert main(["sine", "--policy", f"x={tmp_path / 'missing.npz'}", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "chase-escape: error: chaser 'x=" in err and "missing.npz" in err
+    assert main(["unseen", "--policy", "pursuit", "--escapees", str(tmp_path), "--out", str(tmp_path)]) == 2
+    assert "expected .npz policies in this folder" in capsys.readouterr().err
+    assert main(["sine", "--policy", "pursuit", "--out", str(tmp_path)]) == 2  # pursuit names no robot
+    assert "--robot" in capsys.readouterr().err
+
+
+def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_retrains_nothing(tmp_path):
+    from chase_escape_baselines import reproduce
+
+    tiny = ["chase_iterations=1,1,1", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
+            "chase_rollouts=1", "escapees_per_generation=2", "heldout_per_generation=1", "max_steps=100",
+            "eval_episodes=2", "executor=serial"]  # fmt: skip
+    text = reproduce.reproduce(tmp_path, "agile", episodes=2, overrides=tiny)
+    status = json.loads((tmp_path / "reproduce.json").read_text())
+    assert set(status["runs"]) == {"cone", "circular", "zigzag", "single", "adversary", "maddpg", "matd3"}
+    assert all(r["finished"] for r in status["runs"].values())
+    # the actor-critic rows trained for pi_adversary's wall-clock, no longer (one episode of slack)
+    budget = status["runs"]["adversary"]["wall_clock_s"]
+    assert all(status["runs"][r]["wall_clock_s"] >= budget for r in ("maddpg", "matd3"))
+    for row in ("pi_cone", "pi_circular", "pi_zigzag", "pi_single", "pi_adversary", "pi_maddpg", "pi_matd3", "pursuit"):
+        assert f"| {row} |" in text
+    tables = json.loads((tmp_path / "tables" / "cross_eval.json").read_text())
+    assert tables["diagonal"] == {"Cone": "pi_cone", "Circular": "pi_circular", "Zigzag": "pi_zigzag",
+                                  "Adversary": "pi_adversary"}  # fmt: skip
+    assert (tmp_path / "tables" / "sine_trajectories.png").exists()
+    before = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")}
+    reproduce.reproduce(tmp_path, "agile", episodes=2, overrides=tiny)
+    assert {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")} == before
+    assert json.loads((tmp_path / "reproduce.json").read_text())["runs"] == status["runs"]
