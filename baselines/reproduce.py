@@ -9,7 +9,8 @@ row                trainer                 what it trains against
 ``zigzag``         ``cmaes-zigzag``        still targets on zigzag vertices
 ``single``         ``cmaes-single``        Algorithm 1, each generation against its newest adversary
 ``adversary``      ``cmaes-adversarial``   Algorithm 1 against the adversary ensemble
-``maddpg``         ``maddpg``              both agents learning, for pi_adversary's wall-clock
+``maddpg``         ``maddpg``              both agents learning, for pi_adversary's wall-clock,
+                                           control at 50 Hz, episodes as long as the CMA-ES rows
 ``matd3``          ``matd3``               the same with MATD3
 ``pursuit``        none (scripted)         pure pursuit at full speed
 =================  ======================  ====================================================
@@ -42,8 +43,8 @@ CMAES_ROWS = {"cone": "cmaes-cone", "circular": "cmaes-circular", "zigzag": "cma
               "single": "cmaes-single", "adversary": "cmaes-adversarial"}  # fmt: skip
 ACTOR_CRITIC_ROWS = ("maddpg", "matd3")
 ROBOT_PRESETS = {"agile": "agile", "laikago": "small"}
-#: the actor-critic runs on the agile chaser: control at 50 Hz over the paper's 4-s episodes
-ACTOR_CRITIC_FIELDS = {"agile": {"action_repeat": 10, "max_steps": 200}, "laikago": {}}
+#: simulation steps per actor-critic step (MATD3's default: control at 50 Hz)
+ACTOR_CRITIC_REPEAT = 10
 
 
 def cmaes_config(robot: str, budget_scale: float = 1.0, overrides: list[str] = (), seed: int = 0) -> Any:
@@ -107,8 +108,10 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
         if status["runs"].get(row, {}).get("finished"):
             continue
         print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
-        ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, episodes=10**7,
-                                 max_seconds=budget, **ACTOR_CRITIC_FIELDS[robot])  # fmt: skip
+        # episodes as long in simulated time as the CMA-ES rows'
+        ac_steps = max(1, round(cfg.max_steps * cfg.action_repeat / ACTOR_CRITIC_REPEAT))
+        ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, episodes=10**7, max_seconds=budget,
+                                 action_repeat=ACTOR_CRITIC_REPEAT, max_steps=ac_steps)  # fmt: skip
         status["runs"][row] = _train(row, ac, out / row)
         _save_status(out, status)
     return status

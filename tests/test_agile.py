@@ -11,6 +11,7 @@ from chase_escape import MLPPolicy, rollout
 from chase_escape.batched_rollout import rollout_batch
 from chase_escape.env import ChaseEscapeEnv
 from chase_escape.robots import AgileConfig, chaser_dims
+from chase_escape.scenarios import SCENARIOS
 from chase_escape.world import SIM_TIMESTEP
 
 CFG = AgileConfig(max_speed=2.5, max_accel=4.0, max_turn_rate=2.5, max_turn_accel=12.0, tip_lateral_accel=3.0)
@@ -89,7 +90,9 @@ def test_the_agile_chaser_observes_and_acts_as_the_unicycle():
         AgileConfig(tip_lateral_accel=0.0)
 
 
-@pytest.mark.parametrize(("scenario", "mode"), [("sine", "chase"), ("learned", "chase"), ("cone", "escape")])
+@pytest.mark.parametrize(
+    ("scenario", "mode"), [*((s, "chase") for s in sorted(SCENARIOS)), ("cone", "escape"), ("learned", "escape")]
+)
 def test_agile_batch_equals_single_env_with_falls(scenario, mode):
     rng = np.random.default_rng(3)
     kw = {"chaser": CFG, "scenario": scenario, "mode": mode, "max_steps": 800, "fall_penalty": 1.0,
