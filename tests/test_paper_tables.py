@@ -156,7 +156,6 @@ def _committed_rows(root: Path) -> list[str]:
 AGILE = Path(__file__).resolve().parents[1] / "docs" / "results" / "agile_reproduction"
 
 
-@pytest.mark.skipif(not (AGILE / "adversary" / "chaser.npz").exists(), reason="needs docs/results/agile_reproduction")
 def test_the_three_table_commands_on_committed_policies(tmp_path, capsys):
     rows = _committed_rows(AGILE)
     common = ["--episodes", "4", "--executor", "serial"]
@@ -174,7 +173,7 @@ def test_the_three_table_commands_on_committed_policies(tmp_path, capsys):
     assert main(["unseen", *rows, "--escapees", str(AGILE / "adversary" / "heldout"), *common,
                  "--out", str(tmp_path)]) == 0  # fmt: skip
     unseen = json.loads((tmp_path / "unseen.json").read_text())
-    assert len(unseen["escapees"]) == 4 and unseen["scenario"] == "unseen"
+    assert len(unseen["escapees"]) == 8 and unseen["scenario"] == "unseen"  # 4 held out per generation, 2 generations
 
 
 def test_table_commands_report_bad_input_in_one_line(tmp_path, capsys):
