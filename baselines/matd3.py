@@ -347,9 +347,10 @@ class MATD3Trainer:
 
         s, cfg, done = self.state, self.cfg, 0
         last_checkpoint = time.perf_counter()
-        bar = tqdm(
-            total=cfg.episodes, initial=s.episode, desc=f"{self.algo} ({cfg.chaser})", unit="ep", dynamic_ncols=True
-        )
+        # A wall-clock budget shows as seconds (it is the one that binds when it is set), else episodes.
+        timed = bool(cfg.max_seconds)
+        bar = tqdm(total=cfg.max_seconds if timed else cfg.episodes, initial=round(s.seconds) if timed else s.episode,
+                   desc=f"{self.algo} ({cfg.chaser})", unit="s" if timed else "ep", dynamic_ncols=True)  # fmt: skip
         while s.episode < cfg.episodes and not (cfg.max_seconds and s.seconds >= cfg.max_seconds):
             if max_iterations is not None and done >= max_iterations:
                 break
@@ -360,9 +361,10 @@ class MATD3Trainer:
                 last_checkpoint = time.perf_counter()
             with open(self.run_dir / "metrics.jsonl", "a") as f:
                 f.write(json.dumps(row) + "\n")
-            bar.update(1)
+            bar.update(min(s.seconds, cfg.max_seconds) - bar.n if timed else 1)
             returns = (row["charts/episodic_return_chaser"], row["charts/episodic_return_escapee"])
-            bar.set_postfix(chaser=f"{returns[0]:.2f}", escapee=f"{returns[1]:.2f}", SPS=f"{row['SPS']:.0f}")
+            bar.set_postfix(episode=s.episode, chaser=f"{returns[0]:.2f}", escapee=f"{returns[1]:.2f}",
+                            SPS=f"{row['SPS']:.0f}")  # fmt: skip
             if callback is not None and callback(row) is False:
                 break
         bar.close()

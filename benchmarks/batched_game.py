@@ -1,13 +1,16 @@
 """The batched kinematic game against the single env, per core, policy forward included.
 
-One process, no executor: episodes of the unicycle chaser (a random 2x64 MLP per episode, as in a
-CMA-ES population) against learned MLP escapees (``learned`` scenario) or still targets (``cone``),
-stepped by ``rollout`` one episode at a time and by ``rollout_batch`` N at a time, then one CMA-ES
-chase iteration of the demo preset (population 24 x 2 rollouts, 2000 steps) both ways on the serial
-executor, and the projected time of one paper-size chase iteration (population 256 x 8 rollouts x
-2000 steps) from the measured batched rate. Target: batched >= 10 x single at N = 256.
+One process, no executor: episodes of a kinematic chaser (``--chaser unicycle`` or ``agile``; a
+random 2x64 MLP per episode, as in a CMA-ES population) against learned MLP escapees (``learned``
+scenario) or still targets (``cone``), stepped by ``rollout`` one episode at a time and by
+``rollout_batch`` N at a time, both as one batch of N and in batches of 64 (``MAX_BATCH``, the
+default); then one CMA-ES chase iteration of the demo preset (population 24 x 2 rollouts, 2000
+steps) both ways on the serial executor, and the projected time of one paper-size chase iteration
+(population 256 x 8 rollouts x 2000 steps) from the measured rate. ``--paper-iteration`` also
+runs one such iteration (the ``paper`` preset on this chaser) on the pool executor and reports
+its measured wall-clock. Target: batched >= 10 x single at N = 256.
 
-    python benchmarks/batched_game.py [--steps 500] [--sizes 64 256 1024]
+    python benchmarks/batched_game.py [--steps 500] [--sizes 64 256 1024] [--chaser agile] [--paper-iteration]
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import time
 import numpy as np
 
 from chase_escape import MLPPolicy, rollout
-from chase_escape.batched_rollout import rollout_batch
+from chase_escape.batched_rollout import MAX_BATCH, rollout_batch
 from chase_escape.env import ChaseEscapeEnv
 from chase_escape.escapees import MLPEscapee, NamedEscapee
 
@@ -38,18 +41,19 @@ def single_rate(kw: dict, n: int, rng: np.random.Generator) -> float:
     return steps / (time.perf_counter() - t)
 
 
-def batched_rate(kw: dict, n: int, rng: np.random.Generator) -> float:
+def batched_rate(kw: dict, n: int, rng: np.random.Generator, max_batch: int | None) -> float:
     chasers, escapees = _population(n, rng)
     t = time.perf_counter()
-    steps = sum(e.length for e in rollout_batch(kw, chasers, escapees, list(range(n))))
+    steps = sum(e.length for e in rollout_batch(kw, chasers, escapees, list(range(n)), max_batch=max_batch))
     return steps / (time.perf_counter() - t)
 
 
-def cma_iteration_seconds(batched: bool) -> float:
+def cma_iteration_seconds(batched: bool, chaser: str, name: str = "demo", **fields) -> float:
     from chase_escape_baselines.algorithms import make_algorithm
     from chase_escape_baselines.presets import preset
 
-    cfg = preset("demo", executor="serial", batched=batched, eval_every=1000)
+    fields = {"executor": "serial", **fields}
+    cfg = preset(name, chaser=chaser, batched=batched, eval_every=1000, **fields)
     trainer = make_algorithm("cmaes-adversarial", cfg, tempfile.mkdtemp() + "/run")
     try:
         t = time.perf_counter()
@@ -64,22 +68,26 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=500, help="episode length")
     parser.add_argument("--single-episodes", type=int, default=16)
     parser.add_argument("--sizes", type=int, nargs="+", default=[64, 256, 1024])
+    parser.add_argument("--chaser", choices=("unicycle", "agile"), default="unicycle")
+    parser.add_argument("--paper-iteration", action="store_true", help="also time one paper-size chase iteration")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    print("| scenario | single steps/s | " + " | ".join(f"N={n} steps/s | x" for n in args.sizes) + " |")
-    print("|---|---|" + "---|---|" * len(args.sizes))
+    heads = " | ".join(f"N={n} one batch | x | N={n} in 64s | x" for n in args.sizes)
+    print(f"chaser: {args.chaser}\n\n| scenario | single steps/s | {heads} |")
+    print("|---|---|" + "---|---|---|---|" * len(args.sizes))
     rate_256 = None
     for scenario in ("learned", "cone"):
-        kw = {"chaser": "unicycle", "scenario": scenario, "max_steps": args.steps}
+        kw = {"chaser": args.chaser, "scenario": scenario, "max_steps": args.steps}
         single = single_rate(kw, args.single_episodes, rng)
         cells = []
         for n in args.sizes:
-            rate = batched_rate(kw, n, rng)
-            cells.append(f"{rate:,.0f} | {rate / single:.1f}")
-            if scenario == "learned" and n == 256:
-                rate_256 = rate
+            for max_batch in (None, MAX_BATCH):
+                rate = batched_rate(kw, n, rng, max_batch)
+                cells.append(f"{rate:,.0f} | {rate / single:.1f}")
+                if scenario == "learned" and n == 256 and max_batch == MAX_BATCH:
+                    rate_256 = rate
         print(f"| {scenario} | {single:,.0f} | " + " | ".join(cells) + " |")
-    loop, batch = cma_iteration_seconds(False), cma_iteration_seconds(True)
+    loop, batch = cma_iteration_seconds(False, args.chaser), cma_iteration_seconds(True, args.chaser)
     print(f"\nCMA-ES chase iteration, demo preset (24 x 2 x 2000 steps, serial): single-env loop {loop:.2f} s, "
           f"batched {batch:.2f} s: {loop / batch:.1f} x")  # fmt: skip
     if rate_256:
@@ -88,6 +96,9 @@ def main() -> None:
             f"paper-size chase iteration (256 x 8 x 2000 = {steps / 1e6:.1f} M steps) at the batched N=256 rate, "
             f"one core: {steps / rate_256:.0f} s; 4000 chaser iterations: {4000 * steps / rate_256 / 3600:.1f} h"
         )
+    if args.paper_iteration:
+        seconds = cma_iteration_seconds(True, args.chaser, "paper", executor="pool", workers=2)
+        print(f"paper-size chase iteration measured (paper preset, {args.chaser}, pool of 2): {seconds:.1f} s")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,11 @@ from .batched import BatchedGame, _check_batch_actions
 from .escapees import ESCAPEE_TIMEOUT
 from .records import CHASER, ESCAPEE, Episode
 
+#: Episodes per batch: the stacked policy weights of 64 episodes (2 MB per 64 x 64 layer) stay in
+#: cache; one batch of 256 or 1024 episodes ran 1.3x and 1.6x slower per episode
+#: (benchmarks/batched_game.py, docs/benchmarks.md), so longer chunks run as batches of 64.
+MAX_BATCH = 64
+
 
 class _StackedMLP:
     """Per-episode ``MLPPolicy`` s of one architecture as stacked weights: one batched forward."""
@@ -110,9 +115,28 @@ def rollout_batch(
     symmetry_weight: float = 0.0,
     obs_stats: bool = False,
     escapee_timeout: float | None = ESCAPEE_TIMEOUT,
+    max_batch: int | None = MAX_BATCH,
 ) -> list[Episode]:
     """Episode ``i``: ``rollout(env(**env_kwargs), chasers[i], escapees[i], seeds[i], options[i], ...)``,
-    all stepped together in one :class:`BatchedGame` (see the module docstring for what is equal)."""
+    all stepped together in one :class:`BatchedGame` (see the module docstring for what is equal),
+    or in consecutive batches of at most ``max_batch`` episodes (``None``: one batch)."""
+    n = len(seeds)
+    if max_batch is not None and n > max_batch:
+        if not (len(chasers) == len(escapees) == n):
+            raise ValueError(f"rollout_batch: expected as many chasers, escapees and seeds, got {len(chasers)}, "
+                             f"{len(escapees)}, {n}")  # fmt: skip
+        opts = list(options) if options is not None else [None] * n
+        out: list[Episode] = []
+        for k in range(0, n, max_batch):
+            part = slice(k, k + max_batch)
+            out += rollout_batch(env_kwargs, chasers[part], escapees[part], seeds[part], opts[part], symmetry_weight,
+                                 obs_stats, escapee_timeout, None)  # fmt: skip
+        return out
+    return _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats,
+                              escapee_timeout)  # fmt: skip
+
+
+def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
     from . import scripted
     from .env import _check_action
     from .escapees import MLPEscapee, NamedEscapee, StaticEscapee

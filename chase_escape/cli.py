@@ -346,7 +346,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except KeyboardInterrupt:
-        hint = f"; the last checkpoint is kept, continue with: {_resume_command()}" if args.command == "train" else ""
+        if args.command == "train":
+            hint = f"; the last checkpoint is kept, continue with: {_resume_command()}"
+        elif args.command == "reproduce":  # it resumes every unfinished run by itself
+            hint = f"; every run keeps its last checkpoint, continue with: chase-escape {' '.join(sys.argv[1:])}"
+        else:
+            hint = ""
         print(f"chase-escape: interrupted{hint}", file=sys.stderr)
         sys.stdout.flush()
         sys.stderr.flush()

@@ -202,3 +202,15 @@ def test_chaser_vector_env_is_sync_vector_env_of_chaser_envs(escapee):
     assert ends >= 8
     with pytest.raises(ValueError, match=r"chaser_0: expected actions of shape \(4, 2\)"):
         ours.step(np.zeros((3, 2)))
+
+
+def test_a_long_chunk_runs_as_consecutive_batches_with_the_same_episodes():
+    rng = np.random.default_rng(5)
+    kw = {"chaser": "unicycle", "scenario": "sine", "max_steps": 1200}
+    chasers, escapees = _mixed_population(11, rng)
+    seeds = list(range(11))
+    env = ChaseEscapeEnv(**kw)
+    single = [rollout(env, c, e, s) for c, e, s in zip(chasers, escapees, seeds)]
+    env.close()
+    _assert_same(single, rollout_batch(kw, chasers, escapees, seeds, max_batch=4))  # batches of 4, 4, 3
+    _assert_same(single, rollout_batch(kw, chasers, escapees, seeds, max_batch=None))
