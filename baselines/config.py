@@ -1,7 +1,11 @@
 """Typed trainer configurations (CleanRL style: one frozen dataclass, a help string per field).
 
 Every field can be set from the CLI with ``--set FIELD=VALUE`` (tuples as ``1000,1000,2000``); the
-resolved config is saved in the run folder's ``run.json``.
+resolved config is saved in the run folder's ``run.json``. The env's fields (robot, episode
+length, catch distance, reward weights, control rate, physics) are one :class:`EnvConfig` that
+every trainer's config extends, so ``--set d_min=0.6`` means the same for CMA-ES, MADDPG / MATD3
+and SB3; each trainer keeps its own defaults for them (the kinematic trainers start on the
+unicycle at 50 Hz).
 """
 
 from __future__ import annotations
@@ -62,9 +66,48 @@ class ConfigMixin:
         return "\n".join(f"  {f.name} = {f.default!r}: {f.metadata['help']}" for f in fields(cls))
 
 
+ENV_HELP = {
+    "chaser": "chaser robot: laikago, unicycle or agile",
+    "max_steps": "episode length in env steps (each action_repeat x 0.002 s)",
+    "action_repeat": "0.002 s simulation steps per policy step (1: the policy at 500 Hz)",
+}
+
+
 @dataclass(frozen=True)
-class CMAESConfig(ConfigMixin):
-    chaser: str = _f("laikago", "chaser robot: laikago or unicycle")
+class EnvConfig(ConfigMixin):
+    """The env keywords every trainer config shares (:class:`chase_escape.ChaseEscapeEnv`'s)."""
+
+    chaser: str = _f("laikago", ENV_HELP["chaser"])
+    max_steps: int = _f(2000, ENV_HELP["max_steps"])
+    d_min: float = _f(0.5, "catch distance (m) when training the chaser")
+    catch_bonus: float = _f(1.0, "w1 of Eq. 1")
+    pose_weight: float = _f(0.0005, "w2 of Eq. 1")
+    fall_penalty: float = _f(0.0, "subtracted from the chaser's return at its first fall (not in the paper: 0)")
+    fall_time_penalty: float = _f(
+        0.0, "also subtracted at that fall, per second of episode it cuts short (chase mode; not in the paper: 0)"
+    )
+    action_repeat: int = _f(1, ENV_HELP["action_repeat"])
+    solver_iterations: int = _f(50, "PyBullet solver iterations (PyBullet's default 50)")
+
+    def env_keywords(self, **extra: Any) -> dict[str, Any]:
+        """The env keywords of these fields, plus ``extra`` (``scenario``, ``mode``)."""
+        return {"chaser": self.chaser, **extra, "max_steps": self.max_steps, "d_min": self.d_min,
+                "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight, "fall_penalty": self.fall_penalty,
+                "fall_time_penalty": self.fall_time_penalty, "action_repeat": self.action_repeat,
+                "num_solver_iterations": self.solver_iterations}  # fmt: skip
+
+    def check_env(self) -> None:
+        """The env fields' ranges (called from each trainer config's ``__post_init__``)."""
+        from chase_escape.robots import CHASERS
+
+        if self.chaser not in CHASERS:
+            raise ValueError(f"chaser: expected one of {sorted(CHASERS)}, got {self.chaser!r}")
+        self.check_minimums({"max_steps": 1, "action_repeat": 1, "solver_iterations": 1, "fall_penalty": 0,
+                             "fall_time_penalty": 0}, positive=("d_min",))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class CMAESConfig(EnvConfig):
     seed: int = _f(0, "seeds CMA-ES sampling, rollout seeds, adversary sampling and splits")
     generations: int = _f(3, "N: generations of Algorithm 1")
     chase_iterations: tuple[int, ...] = _f((1000, 1000, 2000), "N_p per generation (CMA iterations)")
@@ -82,11 +125,7 @@ class CMAESConfig(ConfigMixin):
     diagonal: bool = _f(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
     chase_rollouts: int = _f(8, "rollouts per chaser candidate, each against a sampled adversary")
     escape_rollouts: int = _f(1, "rollouts per escapee candidate")
-    max_steps: int = _f(2000, "episode length in env steps (0.002 s each)")
-    d_min: float = _f(0.5, "catch distance when training the chaser")
     escape_d_min_range: tuple[float, float] = _f((0.5, 1.0), "each escapee's d_min is drawn from (low, high]")
-    catch_bonus: float = _f(1.0, "w1 of Eq. 1")
-    pose_weight: float = _f(0.0005, "w2 of Eq. 1")
     symmetry_weight: float = _f(0.0005, "w3 of Eq. 1 (applied by the rollout API)")
     hidden: tuple[int, ...] = _f((64, 64), "hidden layer widths of every policy")
     extra_escapees: tuple[str, ...] = _f((), "registered escapee names added to the initial ensemble beside pi_a^0")
@@ -104,30 +143,19 @@ class CMAESConfig(ConfigMixin):
     obs_norm: bool = _f(False, "normalise the chaser's observations by their running mean / std (ARS)")
     mirrored: bool = _f(False, "mirrored (antithetic) sampling: candidates in pairs mean +- sigma z")
     mean_lr: float = _f(1.0, "CMA-ES learning rate of the mean (pycma CMA_cmean)")
-    fall_penalty: float = _f(0.0, "subtracted from the chaser's return at its first fall (not in the paper: 0)")
-    fall_time_penalty: float = _f(
-        0.0, "also subtracted at that fall, per second of episode it cuts short (chase mode; not in the paper: 0)"
-    )
-    action_repeat: int = _f(1, "0.002 s simulation steps per policy step (1: the policy at 500 Hz)")
-    solver_iterations: int = _f(50, "PyBullet solver iterations (PyBullet's default 50)")
 
     def env_kwargs(self, scenario: str, mode: str) -> dict[str, Any]:
         """Keywords of the env every rollout of this run uses (``max_steps`` counts policy steps)."""
-        return {"chaser": self.chaser, "scenario": scenario, "mode": mode, "max_steps": self.max_steps,
-                "d_min": self.d_min, "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight,
-                "fall_penalty": self.fall_penalty, "fall_time_penalty": self.fall_time_penalty,
-                "action_repeat": self.action_repeat,
-                "num_solver_iterations": self.solver_iterations}  # fmt: skip
+        return self.env_keywords(scenario=scenario, mode=mode)
 
     def __post_init__(self) -> None:
+        self.check_env()
         # pycma needs two candidates to rank; every count below is used as a divisor or a range.
         self.check_minimums(
             {"generations": 1, "chase_iterations": 1, "escape_iterations": 1, "escapees_per_generation": 1,
-             "chaser_popsize": 2, "escapee_popsize": 2, "chase_rollouts": 1, "escape_rollouts": 1, "max_steps": 1,
-             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "fall_penalty": 0,
-             "fall_time_penalty": 0, "action_repeat": 1,
-             "solver_iterations": 1, "warm_sigma0": 0},
-            positive=("sigma0", "d_min"),
+             "chaser_popsize": 2, "escapee_popsize": 2, "chase_rollouts": 1, "escape_rollouts": 1,
+             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "warm_sigma0": 0},
+            positive=("sigma0",),
         )  # fmt: skip
         check_executor(self.executor)
         low, high = self.escape_d_min_range

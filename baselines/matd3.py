@@ -36,22 +36,22 @@ from chase_escape.records import CHASER, ESCAPEE
 from chase_escape.rollout import Transition, play
 
 from .base import load_checkpoint, open_run_dir
-from .config import ConfigMixin, _f
+from .config import ENV_HELP, EnvConfig, _f
 
 AGENTS = (CHASER, ESCAPEE)
 
 
 @dataclass(frozen=True)
-class MATD3Config(ConfigMixin):
-    chaser: str = _f("unicycle", "chaser robot: laikago or unicycle")
+class MATD3Config(EnvConfig):
+    chaser: str = _f("unicycle", ENV_HELP["chaser"])
+    max_steps: int = _f(200, "episode length in env steps (200 x 10 x 0.002 s = the paper's 4 s)")
+    action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
     scenario: str = _f("learned", "env scenario (learned: the escapee acts)")
     escapee_learns: bool = _f(True, "train the escapee too (MARL); False: it plays `escapee`")
     escapee: str = _f("static", "registered escapee played when escapee_learns is False")
     seed: int = _f(0, "seeds torch, the noise, the buffer sampling and the episode seeds")
     episodes: int = _f(300, "training budget in episodes")
     max_seconds: float = _f(0.0, "also stop once training has used this much wall-clock time (0: no limit)")
-    max_steps: int = _f(200, "episode length in env steps (200 x 10 x 0.002 s = the paper's 4 s)")
-    action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
     hidden: tuple[int, ...] = _f((64, 64), "hidden widths of actors and critics")
     actor_lr: float = _f(1e-3, "actor learning rate (Adam)")
     critic_lr: float = _f(1e-3, "critic learning rate (Adam)")
@@ -72,12 +72,12 @@ class MATD3Config(ConfigMixin):
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keywords of the env this run trains and evaluates in."""
-        return {"chaser": self.chaser, "scenario": self.scenario, "max_steps": self.max_steps,
-                "action_repeat": self.action_repeat}  # fmt: skip
+        return self.env_keywords(scenario=self.scenario)
 
     def __post_init__(self) -> None:
+        self.check_env()
         self.check_minimums(
-            {"episodes": 1, "max_steps": 1, "action_repeat": 1, "hidden": 1, "batch_size": 1, "buffer_size": 1,
+            {"episodes": 1, "hidden": 1, "batch_size": 1, "buffer_size": 1,
              "learning_starts": 0, "updates_per_step": 0, "n_critics": 1, "policy_delay": 1, "eval_every": 1,
              "eval_episodes": 1, "max_seconds": 0, "checkpoint_seconds": 0},
             positive=("actor_lr", "critic_lr", "tau"),

@@ -30,13 +30,15 @@ from chase_escape.policies import MLPPolicy
 from chase_escape.wrappers import ChaserEnv
 
 from .base import RunError, open_run_dir
-from .config import ConfigMixin, _f
+from .config import ENV_HELP, EnvConfig, _f
 from .matd3 import linear_layers
 
 
 @dataclass(frozen=True)
-class SB3Config(ConfigMixin):
-    chaser: str = _f("unicycle", "chaser robot: laikago or unicycle")
+class SB3Config(EnvConfig):
+    chaser: str = _f("unicycle", ENV_HELP["chaser"])
+    max_steps: int = _f(200, ENV_HELP["max_steps"])
+    action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
     scenario: str = _f("learned", "env scenario")
     escapees: tuple[str, ...] = _f(("static",), "escapee names; one is drawn per episode")
     seed: int = _f(0, "seeds SB3 and the envs")
@@ -44,19 +46,17 @@ class SB3Config(ConfigMixin):
     chunk_steps: int = _f(10_000, "env steps between checkpoints and evaluations")
     n_envs: int = _f(2, "parallel envs")
     subprocess: bool = _f(False, "SubprocVecEnv instead of DummyVecEnv")
-    max_steps: int = _f(200, "episode length in env steps")
-    action_repeat: int = _f(10, "simulation steps per env step")
     learning_rate: float = _f(3e-4, "Adam learning rate")
     eval_episodes: int = _f(5, "episodes per evaluation")
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keywords of the env (under ``ChaserEnv``) this run trains and evaluates in."""
-        return {"chaser": self.chaser, "scenario": self.scenario, "max_steps": self.max_steps,
-                "action_repeat": self.action_repeat}  # fmt: skip
+        return self.env_keywords(scenario=self.scenario)
 
     def __post_init__(self) -> None:
-        self.check_minimums({"total_steps": 1, "chunk_steps": 1, "n_envs": 1, "max_steps": 1, "action_repeat": 1,
-                             "eval_episodes": 1}, positive=("learning_rate",))  # fmt: skip
+        self.check_env()
+        self.check_minimums({"total_steps": 1, "chunk_steps": 1, "n_envs": 1, "eval_episodes": 1},
+                            positive=("learning_rate",))  # fmt: skip
 
 
 def export_chaser(model: Any, algo: str, metadata: dict[str, Any]) -> MLPPolicy:

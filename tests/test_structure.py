@@ -147,3 +147,21 @@ def test_the_trainers_install_as_chase_escape_baselines_not_baselines():
     code = "import chase_escape_baselines.algorithms, sys; print('baselines' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd="/", check=True).stdout
     assert out.strip() == "False"  # nothing of ours takes the name OpenAI Baselines installs under
+
+
+@pytest.mark.parametrize("algo", ["cmaes-adversarial", "matd3", "sb3-ppo"])
+def test_every_trainer_config_sets_the_env_fields_alike(algo):
+    from chase_escape.env import ChaseEscapeEnv
+    from chase_escape.robots import AgileConfig
+    from chase_escape_baselines.algorithms import default_config
+
+    cfg = default_config(algo).override(["chaser=agile", "d_min=0.7", "catch_bonus=2", "fall_penalty=1.5"])
+    kw = cfg.env_kwargs("cone", "chase") if algo.startswith("cmaes") else cfg.env_kwargs()
+    env = ChaseEscapeEnv(**kw)
+    try:
+        assert isinstance(env.chaser_config, AgileConfig)
+        assert (env.default_d_min, env.catch_bonus, env.fall_penalty) == (0.7, 2.0, 1.5)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="chaser: expected one of"):
+        default_config(algo).override(["chaser=hexapod"])
