@@ -18,7 +18,9 @@
   chaser budget shared equally by the hand-designed baselines (``cmaes-cone`` ... train for the
   sum of the chase iterations), the fall terms of ``small`` (without them the chaser learned to
   sprint into turns and tip over: 34 % falls on the sine curves against 0 % with them, same
-  budget); minutes per run on 2 cores (``chase-escape reproduce``).
+  budget), and generations 2 and 3 three times generation 1's iterations (60 / 150 / 150: with
+  60 / 50 / 50 the adversaries, nearly uncatchable in 4 s, left the chaser too little to learn
+  from; docs/results.md); 4-17 min per run on 2 cores (``chase-escape reproduce``).
 - ``smoke``: seconds, for tests.
 """
 
@@ -62,7 +64,7 @@ PRESETS: dict[str, CMAESConfig] = {
     ),
     "agile": CMAESConfig(
         chaser="agile",
-        chase_iterations=(60, 50, 50),
+        chase_iterations=(60, 150, 150),
         escape_iterations=20,
         escapees_per_generation=8,
         heldout_per_generation=4,
