@@ -297,11 +297,13 @@ def plot_sine_trajectories(chasers: Sequence[ChaserEntry], seeds: Sequence[int],
     return path
 
 
-def write_result(result: dict[str, Any], markdown: str, out: str | Path, name: str) -> tuple[Path, Path]:
-    """``<out>/<name>.json`` and ``<out>/<name>.md``, written atomically."""
+def save_table(name: str, result: dict[str, Any], out: str | Path, note: str = "") -> tuple[str, Path]:
+    """``<out>/<name>.json`` and ``<out>/<name>.md`` (the table of ``cross_eval`` or of a Table II
+    test, then ``note``), written atomically; returns ``(markdown, JSON path)``."""
+    markdown = (cross_eval_markdown(result) if name == "cross_eval" else table_ii_markdown(result)) + note
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    js, md = out / f"{name}.json", out / f"{name}.md"
+    js = out / f"{name}.json"
     atomic_write_bytes(js, json.dumps(result, indent=1, default=str).encode())
-    atomic_write_bytes(md, (markdown + "\n").encode())
-    return js, md
+    atomic_write_bytes(out / f"{name}.md", (markdown + "\n").encode())
+    return markdown, js

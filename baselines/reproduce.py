@@ -77,9 +77,7 @@ def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
     resume = (run_dir / "checkpoint.pkl").exists()
     trainer = make_algorithm(algo, cfg, run_dir, resume=resume)
     try:
-        finished = trainer.train()
-        if hasattr(trainer, "save_policies"):
-            trainer.save_policies()
+        finished = trainer.train()  # every trainer saves its policies as it stops
         state = trainer.state
         return {"algo": algo, "finished": bool(finished), "env_steps": int(state.steps),
                 "wall_clock_s": round(float(state.seconds), 1), "folder": str(run_dir)}  # fmt: skip
@@ -138,12 +136,8 @@ def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any =
     unseen = paper_tables.unseen_test(chasers, paper_tables.escapee_set([str(adversary / "heldout")]), episodes,
                                       executor, robot)  # fmt: skip
     png = paper_tables.plot_sine_trajectories(chasers, plot_seeds, tables / "sine_trajectories.png", robot, executor)
-    parts = []
-    for name, result, markdown in (("cross_eval", cross, paper_tables.cross_eval_markdown(cross)),
-                                   ("sine", sine, paper_tables.table_ii_markdown(sine)),
-                                   ("unseen", unseen, paper_tables.table_ii_markdown(unseen))):  # fmt: skip
-        paper_tables.write_result(result, markdown, tables, name)
-        parts.append(markdown)
+    parts = [paper_tables.save_table(name, result, tables)[0]
+             for name, result in (("cross_eval", cross), ("sine", sine), ("unseen", unseen))]  # fmt: skip
     text = (f"## Table I: cross evaluation\n\n{parts[0]}\n\n## Table II (top): sine curves\n\n{parts[1]}\n\n"
             f"## Table II (bottom): unseen adversaries\n\n{parts[2]}\n\nFig. 6: {png}\n")  # fmt: skip
     atomic_write_bytes(tables / "tables.md", text.encode())

@@ -159,24 +159,22 @@ def _paper_table(args: argparse.Namespace) -> int:
     if not chasers:
         raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
     executor = make_executor(args.executor, workers=args.workers)
+    note = ""
     try:
         if args.command == "cross-eval":
             result = tables.cross_eval(chasers, tables.escapee_set(args.adversaries), args.episodes, executor,
                                        args.robot, _diagonal(args.diagonal))  # fmt: skip
-            markdown = tables.cross_eval_markdown(result)
         elif args.command == "sine":
             result = tables.sine_test(chasers, args.episodes, executor, args.robot)
-            markdown = tables.table_ii_markdown(result)
             if args.plot_seeds:
                 png = tables.plot_sine_trajectories(chasers, args.plot_seeds, Path(args.out) / "sine_trajectories.png",
                                                     args.robot, executor)  # fmt: skip
-                markdown += f"\n\nTrajectories (Fig. 6): {png}"
+                note = f"\n\nTrajectories (Fig. 6): {png}"
         else:
             result = tables.unseen_test(chasers, tables.escapee_set(args.escapees), args.episodes, executor, args.robot)
-            markdown = tables.table_ii_markdown(result)
     finally:
         executor.close()
-    js, _ = tables.write_result(result, markdown, args.out, args.command.replace("-", "_"))
+    markdown, js = tables.save_table(args.command.replace("-", "_"), result, args.out, note)
     print(markdown)
     print(f"results: {js}")
     return 0

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import Pose2D
 from ..world import World
 from .dotbot import unicycle_step
 from .unicycle import Unicycle
@@ -96,12 +95,5 @@ class Agile(Unicycle):
     def fallen(self) -> bool:
         return self.has_fallen
 
-    def lateral_acceleration(self) -> float:
-        """``v omega`` (m/s^2): what the tip-over rule bounds."""
-        return self.v * self.omega
-
     def state(self) -> np.ndarray:
         return np.array((*self.pose, self.v, self.omega, float(self.has_fallen)))
-
-    def pose2d(self) -> Pose2D:
-        return self.pose
