@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .bounds import observation_bounds
 from .geometry import Pose2D
 from .records import CHASER, ESCAPEE
 from .robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
@@ -336,8 +337,10 @@ class BatchedParallelEnv:
         self.game = BatchedGame(**env_kwargs)
         self.possible_agents = [CHASER, ESCAPEE]
         self.agents: list[str] = []
-        self._obs_spaces = {CHASER: spaces.Box(-np.inf, np.inf, (5,), np.float32),
-                            ESCAPEE: spaces.Box(-np.inf, np.inf, (3,), np.float32)}  # fmt: skip
+        g = self.game  # the single env's boxes (chase_escape.bounds), and its clip to them
+        bounds = observation_bounds(g.chaser_config, g.scenario, g.max_steps, g.dt, g.default_d_min, g.escapee_config)
+        self._obs_bounds = {CHASER: bounds["chaser"], ESCAPEE: bounds["escapee"]}
+        self._obs_spaces = {a: spaces.Box(low, high, dtype=np.float32) for a, (low, high) in self._obs_bounds.items()}
         self._act_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents}
         self._terminated = self._truncated = np.zeros(self.num_envs, dtype=bool)
 
@@ -358,7 +361,7 @@ class BatchedParallelEnv:
                 raise ValueError(f"reset(seed=...): expected {self.num_envs} seeds (one per episode), got {len(seeds)}")
         d_min = (options or {}).get("d_min")
         d_mins = None if d_min is None else np.broadcast_to(np.asarray(d_min, dtype=np.float64), (self.num_envs,))
-        obs = self.game.reset(seeds, d_mins)
+        obs = self._clipped(self.game.reset(seeds, d_mins))
         self.agents = self.possible_agents[:]
         self._terminated = np.zeros(self.num_envs, dtype=bool)
         self._truncated = np.zeros(self.num_envs, dtype=bool)
@@ -384,7 +387,11 @@ class BatchedParallelEnv:
         if not self.game.active.any():
             self.agents = []
         both = lambda x: {CHASER: x.copy(), ESCAPEE: x.copy()}  # noqa: E731
-        return self.game.observations(), rewards, both(self._terminated), both(self._truncated), self._infos()
+        obs = self._clipped(self.game.observations())
+        return obs, rewards, both(self._terminated), both(self._truncated), self._infos()
+
+    def _clipped(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {a: np.minimum(np.maximum(o, self._obs_bounds[a][0]), self._obs_bounds[a][1]) for a, o in obs.items()}
 
     def _infos(self) -> dict[str, dict[str, np.ndarray]]:
         g = self.game

@@ -40,6 +40,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from . import render as _render
+from .bounds import observation_bounds, state_bounds
 from .game import MODES, ChaseEscapeGame, GameStep
 from .records import CHASER, ESCAPEE
 from .robots import DotBotConfig, chaser_config
@@ -126,16 +127,19 @@ class ChaseEscapeEnv(ParallelEnv):
 
         self.possible_agents = [CHASER, ESCAPEE]
         self.agents: list[str] = []
-        n_obs = self.chaser.own_obs_dim + 3
-        self._obs_spaces = {
-            CHASER: spaces.Box(-np.inf, np.inf, (n_obs,), np.float32),
-            ESCAPEE: spaces.Box(-np.inf, np.inf, (3,), np.float32),
-        }
+        # finite boxes from the physics and the game's limits (chase_escape.bounds); what the env
+        # returns is clipped to them, which never changes a kinematic chaser's values
+        limits = (self.chaser_config, self.scenario, self.max_steps, self.dt, self.default_d_min, self.escapee.config)
+        bounds = observation_bounds(*limits)
+        self._obs_bounds = {CHASER: bounds["chaser"], ESCAPEE: bounds["escapee"]}
+        self._obs_spaces = {agent: spaces.Box(low, high, dtype=np.float32) for agent, (low, high) in
+                            self._obs_bounds.items()}  # fmt: skip
         self._act_spaces = {
             CHASER: spaces.Box(-1.0, 1.0, (self.chaser.action_dim,), np.float32),
             ESCAPEE: spaces.Box(-1.0, 1.0, (2,), np.float32),
         }
-        self.state_space = spaces.Box(-np.inf, np.inf, (self.chaser.state_dim + 4,), np.float32)
+        self._state_bounds = state_bounds(*limits)
+        self.state_space = spaces.Box(*self._state_bounds, dtype=np.float32)
         self._rng: np.random.Generator | None = None
         self._ended: str | None = "reset() has not been called yet"
         self._trails: tuple[list, list] = ([], [])
@@ -167,7 +171,7 @@ class ChaseEscapeEnv(ParallelEnv):
         if self.render_mode is not None:
             self._record_trails(first)
         info = first.info()
-        return {CHASER: first.chaser_obs, ESCAPEE: first.escapee_obs}, {CHASER: dict(info), ESCAPEE: dict(info)}
+        return self._observations(first), {CHASER: dict(info), ESCAPEE: dict(info)}
 
     def step(self, actions: dict[str, Any]):
         if self._ended is not None:
@@ -179,7 +183,7 @@ class ChaseEscapeEnv(ParallelEnv):
                 self._trails[1].append(None)  # no trail line across the jump
             self._record_trails(out)
         info = out.info()
-        obs = {CHASER: out.chaser_obs, ESCAPEE: out.escapee_obs}
+        obs = self._observations(out)
         rewards = {CHASER: out.chaser_reward, ESCAPEE: out.escapee_reward}
         terminated, truncated = out.terminated, out.truncated
         terms = {CHASER: terminated, ESCAPEE: terminated}
@@ -193,7 +197,14 @@ class ChaseEscapeEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         if self._ended == "reset() has not been called yet":
             raise RuntimeError("state(): call reset() first; there is no episode yet")
-        return self.game.state()
+        low, high = self._state_bounds
+        return np.minimum(np.maximum(self.game.state(), low), high)
+
+    def _observations(self, out: GameStep) -> dict[str, np.ndarray]:
+        (c_low, c_high), (e_low, e_high) = self._obs_bounds[CHASER], self._obs_bounds[ESCAPEE]
+        chaser = np.minimum(np.maximum(out.chaser_obs, c_low, out=out.chaser_obs), c_high, out=out.chaser_obs)
+        escapee = np.minimum(np.maximum(out.escapee_obs, e_low, out=out.escapee_obs), e_high, out=out.escapee_obs)
+        return {CHASER: chaser, ESCAPEE: escapee}
 
     # --- the game's state, read-only --------------------------------------------------------------
     @property

@@ -59,3 +59,46 @@ def test_unicycle_spaces(make_env):
     assert env.action_space("chaser_0").shape == (2,)
     env.reset(seed=0)
     assert env.state().shape == (9,)
+
+
+# --- finite observation and state boxes (chase_escape.bounds) -----------------------------------
+def test_unicycle_boxes_are_the_twist_limits_and_the_episode_reach():
+    env = chase_escape.parallel_env(chaser="unicycle", scenario="cone", max_steps=50)
+    reach = 3.0 + (3.0 + 2.0) * 50 * 0.002  # farthest placement + both top speeds x 0.1 s
+    box = env.observation_space("chaser_0")
+    np.testing.assert_allclose(box.low, [0.0, -1.5, -reach, -reach, -reach - 2.0], rtol=1e-6)
+    np.testing.assert_allclose(box.high, [3.0, 1.5, reach, reach, reach + 2.0], rtol=1e-6)
+    e_box = env.observation_space("escapee_0")
+    np.testing.assert_allclose(e_box.high, [reach, reach, np.pi], rtol=1e-6)
+    travel = 3.0 * 50 * 0.002
+    np.testing.assert_allclose(env.state_space.high, [travel, travel, np.pi, 3.0, 1.5, reach + travel,
+                                                      reach + travel, np.pi, 1.0], rtol=1e-6)  # fmt: skip
+
+
+def test_zigzag_reach_covers_the_next_vertex_from_a_catch():
+    env = chase_escape.parallel_env(chaser="unicycle", scenario="zigzag", max_steps=10, d_min=0.5)
+    reach = np.hypot(2.5, 4.0) + 0.5 + 5.0 * 10 * 0.002
+    np.testing.assert_allclose(env.observation_space("escapee_0").high[0], reach, rtol=1e-6)
+
+
+@pytest.mark.parametrize("chaser", ["unicycle", "agile", "laikago"])
+def test_pettingzoo_checks_take_the_finite_boxes_without_an_infinity_warning(chaser, recwarn):
+    from pettingzoo.test import api_test, state_test
+
+    kw = dict(chaser=chaser, scenario="learned", max_steps=40)
+    api_test(chase_escape.env(**kw), num_cycles=50)
+    state_test(chase_escape.env(**kw), chase_escape.parallel_env(**kw), num_cycles=50)
+    assert not [w for w in recwarn if "infinity" in str(w.message)]
+
+
+def test_observations_are_clipped_into_their_box_and_never_changed_inside_it():
+    env = chase_escape.parallel_env(chaser="laikago", scenario="learned", max_steps=200, mode="escape")
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    while env.agents:  # random joint targets: hard falls, where the soft joint limits overshoot
+        obs, *_ = env.step({"chaser_0": rng.uniform(-1, 1, 12), "escapee_0": rng.uniform(-1, 1, 2)})
+        for agent, o in obs.items():
+            assert env.observation_space(agent).contains(o)
+        assert env.state_space.contains(env.state())
+    game = env.game  # the clip is the identity inside the box: the adapter returns the game's values
+    np.testing.assert_array_equal(obs["escapee_0"], game.observations()[1])

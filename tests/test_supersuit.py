@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import supersuit as ss
 
 import chase_escape
@@ -43,6 +42,14 @@ def test_pad_and_vectorise_into_sb3_ppo():
     vec.close()
 
 
-def test_normalize_obs_refuses_the_unbounded_observations():
-    with pytest.raises(AssertionError, match="infinite bounds"):
-        ss.normalize_obs_v0(_env())
+def test_normalize_obs_maps_the_finite_boxes_into_the_unit_interval():
+    env = ss.normalize_obs_v0(_env())
+    obs, _ = env.reset(seed=0)
+    plain = _env()
+    raw, _ = plain.reset(seed=0)
+    box = plain.observation_space("chaser_0")
+    expected = (raw["chaser_0"] - box.low) / (box.high - box.low)
+    np.testing.assert_allclose(obs["chaser_0"], expected, rtol=1e-6)
+    while env.agents:
+        obs, *_ = env.step({a: np.array([1.0, 0.3]) for a in env.agents})
+        assert all(((o >= 0.0) & (o <= 1.0)).all() for o in obs.values())
