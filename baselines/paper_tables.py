@@ -64,13 +64,17 @@ class ChaserEntry:
 
 
 def chaser_entry(item: str) -> ChaserEntry:
-    """``LABEL=SPEC`` or ``SPEC``; SPEC a policy ``.npz``, a run folder (its ``chaser.npz``) or
-    ``pursuit``. A bad spec is a ``ValueError`` naming it."""
+    """``LABEL=SPEC`` or ``SPEC``; SPEC a policy ``.npz``, a run folder (its ``chaser.npz``),
+    ``pursuit`` or another registered chaser name. A bad spec is a ``ValueError`` naming it."""
+    from chase_escape.actors import list_chasers
+
     label, sep, spec = item.partition("=")
     if not sep:
         label, spec = "", item
     if spec == "pursuit":
         return ChaserEntry(label or "pursuit", "pursuit", None, 1, "scripted pure pursuit")
+    if spec in list_chasers():
+        return ChaserEntry(label or spec, spec, None, 1, f"registered chaser {spec!r}")
     path = Path(spec)
     if path.is_dir():
         path = path / "chaser.npz"

@@ -137,10 +137,10 @@ def rollout_batch(
 
 
 def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
-    from . import scripted
+    from .actors import Actor, PursuitChaser, escapee_name
     from .env import _check_action
     from .escapees import MLPEscapee, NamedEscapee, StaticEscapee
-    from .rollout import ChaserActor, EscapeeActor, escapee_name, escapee_rng
+    from .rollout import escapee_rng
 
     n = len(seeds)
     if not (len(chasers) == len(escapees) == n):
@@ -152,10 +152,10 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
     d_mins = [float((o or {}).get("d_min", game.default_d_min)) for o in options]
 
     # chasers: MLPs and "pursuit" batched, anything else one episode at a time
-    actors: dict[int, ChaserActor] = {}
+    actors: dict[int, Actor] = {}
     chaser_specs = []
     for i, spec in enumerate(chasers):
-        actor = ChaserActor(spec)
+        actor = Actor("chaser", spec)
         pol = actor.policy
         if getattr(pol, "obs_dim", 5) != 5:
             raise ValueError(
@@ -165,18 +165,17 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
         if symmetry_weight and actor.stateful:
             raise ValueError(f"symmetry_weight={symmetry_weight}: a chaser with episode state ({actor.name}) cannot "
                              "be queried twice per step; use symmetry_weight=0")  # fmt: skip
-        if pol is scripted.pursuit_action:
+        if type(pol) is PursuitChaser:
             chaser_specs.append("pursuit")
         else:
             chaser_specs.append(pol)
             if _mlp_key(pol) is None:  # called per episode: its own copy, as for escapees below
-                actors[i] = ChaserActor(copy.deepcopy(spec))
+                actors[i] = Actor("chaser", copy.deepcopy(spec))
     chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": _pursuit},
-                                  lambda i, o: _check_action(CHASER, actors[i].act(o), (2,)))  # fmt: skip
+                                  lambda i, o: _check_action(CHASER, actors[i].act(o, last_info[i]), (2,)))  # fmt: skip
 
-    # escapees: still ones cost nothing, MLPs batched (their twist scaled as MLPEscapee and EscapeeActor do)
-    names, escapee_specs, e_actors, e_scales = [], [], {}, np.ones((n, 2))
-    inv = np.array([1.0 / limits.max_speed, 1.0 / limits.max_turn_rate])
+    # escapees: still ones cost nothing, MLPs batched (normalised actions, as MLPEscapee gives them)
+    names, escapee_specs, e_actors = [], [], {}
     for i, spec in enumerate(escapees):
         names.append(escapee_name(spec))
         policy = (spec.policy if isinstance(spec, NamedEscapee) else spec) if spec is not None else None
@@ -184,21 +183,19 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
             escapee_specs.append("still")
         elif isinstance(policy, MLPEscapee):
             escapee_specs.append(policy.policy)
-            e_scales[i] = (policy.limits.max_speed, policy.limits.max_turn_rate)
         else:
             escapee_specs.append(None)
             # its own copy: episodes of a batch run side by side, and one stateful policy object
             # (``random``'s generator, a user's memory) shared by several would mix their states
-            e_actors[i] = EscapeeActor(copy.deepcopy(spec), limits, escapee_timeout)
+            e_actors[i] = Actor("escapee", copy.deepcopy(spec), limits, escapee_timeout)
             e_actors[i].reset(escapee_rng(seeds[i]))
     escapee_policy = _PolicyGroups(escapee_specs, {"still": lambda o: np.zeros((len(o), 2))},
                                    lambda i, o: e_actors[i].act(o, last_info[i]))  # fmt: skip
     for i, actor in actors.items():
         actor.reset(None if seeds[i] is None else np.random.default_rng([int(seeds[i]), 3]))
 
-    mlp_rows = np.array([_mlp_key(s) is not None for s in escapee_specs])
     obs = game.reset(seeds, d_mins)
-    last_info = {i: game.info(i) for i in e_actors}
+    last_info = {i: game.info(i) for i in (*e_actors, *actors)}  # for the policies called one by one
     returns_c, returns_e = np.zeros(n), np.zeros(n)
     sums = np.zeros((n, 4))  # distance, speed, |heading error|, symmetry
     first_catch = np.full(n, -1)
@@ -213,10 +210,7 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
             obs_sum[active] += o64[active]
             obs_sq[active] += (o64 * o64)[active]
         a_c = _check_batch_actions(CHASER, chaser_policy(o_c, active, 2), active, n, 2)
-        a_e = escapee_policy(obs[ESCAPEE], active, 2)
-        if mlp_rows.any():  # MLPEscapee's twist, then EscapeeActor's normalisation, as the single env
-            a_e[mlp_rows] = (a_e[mlp_rows] * e_scales[mlp_rows]) * inv
-        a_e = _check_batch_actions(ESCAPEE, a_e, active, n, 2)
+        a_e = _check_batch_actions(ESCAPEE, escapee_policy(obs[ESCAPEE], active, 2), active, n, 2)
         if symmetry_weight:
             mirrored_obs = o_c.copy()
             mirrored_obs[:, 1] = -mirrored_obs[:, 1]
@@ -239,7 +233,7 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
         new_catch = active & game.caught & (first_catch < 0)
         first_catch[new_catch] = game.steps[new_catch]
         obs = game.observations()
-        for i in e_actors:
+        for i in last_info:
             if active[i]:
                 last_info[i] = game.info(i) | {"reward_distance": float(rewards[ESCAPEE][i])}
 

@@ -4,7 +4,8 @@
   scripted chaser (pursuit for the unicycle, standing for the Laikago) with both trails drawn.
 - ``chase-escape eval --chaser unicycle --chaser-policy pursuit --escapee flee --escapee circle``:
   evaluate a chaser policy (``.npz`` path, ``pursuit`` or ``stand``) against escapees by name and
-  print the Table II metrics; ``--import MODULE`` first imports a module that registers escapees.
+  print the Table II metrics; ``--import MODULE`` first imports a module that registers escapees
+  or chasers.
 - ``chase-escape train --algo cmaes-adversarial --preset demo --out runs/demo``: train (extra
   ``baselines``); ``--resume`` continues a stopped run, ``--set FIELD=VALUE`` overrides the preset;
   a finished run ends with an evaluation summary, ``learning_curve.png`` and ``chaser.gif``.
@@ -39,6 +40,7 @@ from chase_escape_baselines.algorithms import ALGORITHMS
 from chase_escape_baselines.base import RunError
 
 from . import parallel_env, record_episode
+from .actors import list_chasers
 from .escapees import list_escapees
 from .robots import CHASERS
 from .scenarios import SCENARIOS
@@ -131,7 +133,7 @@ def _eval(args: argparse.Namespace) -> int:
         return 0
     policy = args.chaser_policy
     action_repeat = args.action_repeat
-    if policy not in ("pursuit", "stand"):
+    if policy not in list_chasers():
         from .policies import load_policy
 
         loaded = load_policy(policy, role="chaser")
@@ -155,6 +157,8 @@ def _paper_table(args: argparse.Namespace) -> int:
     tables = _baselines_module("paper_tables")
     from .executors import make_executor
 
+    for module in args.imports:
+        importlib.import_module(module)
     chasers = [tables.chaser_entry(item) for item in args.policy]
     if not chasers:
         raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
@@ -210,6 +214,13 @@ def _escapees(args: argparse.Namespace) -> int:
     return 0
 
 
+def _chasers(args: argparse.Namespace) -> int:
+    for module in args.imports:
+        importlib.import_module(module)
+    print("\n".join(list_chasers() + ["mlp:<path>"]))
+    return 0
+
+
 def _spaces(args: argparse.Namespace) -> int:
     env = parallel_env(chaser=args.chaser, scenario=args.scenario)
     for agent in env.possible_agents:
@@ -232,7 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="evaluate a chaser policy against escapees")
     _env_args(ev, "learned")
-    ev.add_argument("--chaser-policy", default="pursuit", help="a saved .npz policy, 'pursuit' or 'stand'")
+    ev.add_argument("--chaser-policy", default="pursuit",
+                    help="a saved .npz policy or a chaser name ('pursuit', 'stand', registered ones)")  # fmt: skip
     ev.add_argument("--escapee", action="append", help="escapee name (repeat for an ensemble); default static")
     ev.add_argument("--mode", choices=("chase", "escape"), default="chase")
     ev.add_argument("--episodes", type=int, default=20)
@@ -313,15 +325,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     esc = sub.add_parser("escapees", help="list the escapee names")
     esc.set_defaults(func=_escapees)
+    chs = sub.add_parser("chasers", help="list the chaser policy names")
+    chs.set_defaults(func=_chasers)
 
     spaces = sub.add_parser("spaces", help="print the agents' spaces")
     _env_args(spaces, "cone")
     spaces.set_defaults(func=_spaces)
 
-    for cmd in (ev, esc, tr):
+    for cmd in (ev, esc, chs, tr, *table_cmds):
         cmd.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
-                         help="import MODULE first (it may register escapees)")  # fmt: skip
-    for cmd in (demo, ev, tr, gr, esc, spaces, rep_cmd, *table_cmds):
+                         help="import MODULE first (it may register escapees or chasers)")  # fmt: skip
+    for cmd in (demo, ev, tr, gr, esc, chs, spaces, rep_cmd, *table_cmds):
         cmd.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     return parser
 

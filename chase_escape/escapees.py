@@ -1,9 +1,16 @@
 """Escapee policies and the registry that names them.
 
-An escapee policy is any object with ``reset(rng)`` and ``act(observation, info) -> (v, omega)``:
-the dot-bot's twist in m/s and rad/s (clipped to its limits by the env). ``observation`` is the
-escapee's 3-D observation; ``info`` is the env's info dict, with world-frame ``chaser_pose`` and
-``escapee_pose`` so that scripted escapees can steer.
+An escapee policy follows the package's one policy contract (:mod:`chase_escape.actors`):
+``reset(rng)`` and ``act(observation, info)``. It may speak in either of two units, declared by
+its ``action_units`` attribute:
+
+- ``"twist"`` (the default for escapees, and what every escapee written before the contract
+  returns): ``(v, omega)`` in m/s and rad/s, converted once to the env's normalised action with
+  the env's own dot-bot limits (and clipped to them);
+- ``"normalised"``: the env's action in ``[-1, 1]^2`` directly (learned escapees, ``MLPEscapee``).
+
+``observation`` is the escapee's 3-D observation; ``info`` is the env's info dict, with
+world-frame ``chaser_pose`` and ``escapee_pose`` so that scripted escapees can steer.
 
 Names resolve everywhere an escapee is asked for (the single-agent view, training ensembles,
 evaluation, the CLI):
@@ -20,28 +27,25 @@ twist).
 
 from __future__ import annotations
 
-import importlib
 import math
-import warnings
 from collections.abc import Callable
-from importlib import metadata
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from .geometry import wrap_angle
 from .policies import MLPPolicy
+from .registry import Registry
 from .robots import DotBotConfig
 
 ENTRY_POINT_GROUP = "chase_escape.escapees"
-_REGISTRY: dict[str, Callable[..., Any] | str] = {}
 
 
 @runtime_checkable
 class EscapeePolicy(Protocol):
     def reset(self, rng: np.random.Generator) -> None: ...
 
-    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]: ...
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> Any: ...
 
 
 def register_escapee(name: str, factory: Callable[..., Any] | str | None = None, *, overwrite: bool = False):
@@ -50,32 +54,17 @@ def register_escapee(name: str, factory: Callable[..., Any] | str | None = None,
     Raises:
         ValueError: ``name`` is taken (pass ``overwrite=True`` to replace it) or malformed.
     """
-    if not isinstance(name, str) or not name or ":" in name:
-        raise ValueError(f"escapee name: expected a non-empty string without ':', got {name!r}")
-
-    def _register(f: Callable[..., Any] | str):
-        if name in BUILTIN_ESCAPEES:
-            raise ValueError(f"escapee {name!r} is built in; register yours under another name")
-        if not overwrite and name in _known():
-            raise ValueError(f"escapee {name!r} is already registered; pass overwrite=True to replace it")
-        if not (callable(f) or (isinstance(f, str) and ":" in f)):
-            raise TypeError(f"escapee {name!r}: expected a callable or a 'module:attr' string, got {f!r}")
-        _REGISTRY[name] = f
-        return f
-
-    return _register if factory is None else _register(factory)
+    return ESCAPEES.register(name, factory, overwrite=overwrite)
 
 
 def unregister_escapee(name: str) -> None:
     """Forget a name registered with :func:`register_escapee` (built-ins stay)."""
-    if name in BUILTIN_ESCAPEES:
-        raise ValueError(f"escapee {name!r} is built in and cannot be unregistered (rollout's default is 'static')")
-    _REGISTRY.pop(name, None)
+    ESCAPEES.unregister(name)
 
 
 def list_escapees() -> list[str]:
     """Every name ``make_escapee`` accepts (plus ``mlp:<path>``)."""
-    return sorted(_known())
+    return ESCAPEES.names()
 
 
 def make_escapee(spec: Any, **kwargs: Any) -> EscapeePolicy:
@@ -90,13 +79,7 @@ def make_escapee(spec: Any, **kwargs: Any) -> EscapeePolicy:
         raise TypeError(f"escapee: expected a registered name, 'mlp:<path>' or a policy, got {spec!r}")
     if spec.startswith("mlp:"):
         return MLPEscapee(MLPPolicy.load(spec[4:], obs_dim=3, act_dim=2), **kwargs)
-    known = _known()
-    if spec not in known:
-        raise ValueError(f"unknown escapee {spec!r}; known: {sorted(known)} or 'mlp:<path>'")
-    factory = known[spec]
-    if isinstance(factory, str):
-        factory = _load_attr(factory)
-    return _checked(spec, factory(**kwargs))
+    return _checked(spec, ESCAPEES.factory(spec, " or 'mlp:<path>'")(**kwargs))
 
 
 def _checked(name: str, policy: Any) -> EscapeePolicy:
@@ -105,43 +88,19 @@ def _checked(name: str, policy: Any) -> EscapeePolicy:
     return policy
 
 
-def _known() -> dict[str, Callable[..., Any] | str]:
-    found: dict[str, Callable[..., Any] | str] = {}
-    try:
-        eps = metadata.entry_points(group=ENTRY_POINT_GROUP)
-    except TypeError:  # Python 3.9's entry_points() takes no group
-        eps = metadata.entry_points().get(ENTRY_POINT_GROUP, [])
-    for ep in eps:
-        if ep.name in BUILTIN_ESCAPEES:
-            _warn_once(f"entry point {ep.name} = {ep.value} in {ENTRY_POINT_GROUP!r} reuses a built-in escapee "
-                       "name and is ignored; rename it in its package")  # fmt: skip
-            continue
-        found[ep.name] = ep.value
-    found.update(_REGISTRY)
-    found.update(BUILTIN_ESCAPEES)
-    return found
-
-
-_WARNED: set[str] = set()
-
-
-def _warn_once(message: str) -> None:
-    if message not in _WARNED:
-        _WARNED.add(message)
-        warnings.warn(message, stacklevel=3)
-
-
-def _load_attr(target: str) -> Callable[..., Any]:
-    module, _, attr = target.partition(":")
-    obj: Any = importlib.import_module(module)
-    for part in attr.split("."):
-        obj = getattr(obj, part)
-    return obj
+def action_units(policy: Any) -> str:
+    """``"twist"`` or ``"normalised"``: what an escapee's ``act`` returns (module docstring)."""
+    units = getattr(policy, "action_units", "twist")
+    if units not in ("twist", "normalised"):
+        raise ValueError(f"escapee {policy!r}: action_units must be 'twist' or 'normalised', got {units!r}")
+    return units
 
 
 # --- built-ins ---------------------------------------------------------------------------------
 class StaticEscapee:
     """Stays where it is placed."""
+
+    action_units = "twist"
 
     def reset(self, rng: np.random.Generator) -> None:
         pass
@@ -152,6 +111,8 @@ class StaticEscapee:
 
 class RandomEscapee:
     """A uniformly random twist within the dot-bot's limits, redrawn every ``hold_steps``."""
+
+    action_units = "twist"
 
     def __init__(self, hold_steps: int = 250, limits: DotBotConfig = DotBotConfig()) -> None:
         self.hold_steps, self.limits = int(hold_steps), limits
@@ -173,6 +134,8 @@ class RandomEscapee:
 class FleeEscapee:
     """Turns away from the chaser as fast as allowed and runs at ``speed``."""
 
+    action_units = "twist"
+
     def __init__(self, speed: float = 2.0, gain: float = 4.0, limits: DotBotConfig = DotBotConfig()) -> None:
         self.speed, self.gain, self.limits = speed, gain, limits
 
@@ -189,6 +152,8 @@ class FleeEscapee:
 class CircleEscapee:
     """A constant twist: circles of radius ``speed / turn_rate``."""
 
+    action_units = "twist"
+
     def __init__(self, speed: float = 2.0, turn_rate: float = 1.0) -> None:
         self.speed, self.turn_rate = speed, turn_rate
 
@@ -200,19 +165,21 @@ class CircleEscapee:
 
 
 class MLPEscapee:
-    """A learned escapee: an ``MLPPolicy`` whose ``[-1, 1]`` outputs scale to the twist limits."""
+    """A learned escapee: an ``MLPPolicy`` whose ``[-1, 1]`` outputs are the env's action as they are
+    (the env scales them by its own dot-bot limits)."""
 
-    def __init__(self, policy: MLPPolicy, limits: DotBotConfig = DotBotConfig()) -> None:
+    action_units = "normalised"
+
+    def __init__(self, policy: MLPPolicy) -> None:
         if (policy.obs_dim, policy.act_dim) != (3, 2):
             raise ValueError(f"escapee MLP: expected obs_dim 3 and act_dim 2, got {policy.obs_dim}, {policy.act_dim}")
-        self.policy, self.limits = policy, limits
+        self.policy = policy
 
     def reset(self, rng: np.random.Generator) -> None:
         pass
 
-    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
-        a = self.policy.act(observation)
-        return self.limits.max_speed * float(a[0]), self.limits.max_turn_rate * float(a[1])
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        return self.policy.act(observation)
 
 
 class NamedEscapee:
@@ -221,10 +188,14 @@ class NamedEscapee:
     def __init__(self, name: str, policy: Any) -> None:
         self.name, self.policy = name, policy
 
+    @property
+    def action_units(self) -> str:
+        return action_units(self.policy)
+
     def reset(self, rng: np.random.Generator) -> None:
         self.policy.reset(rng)
 
-    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> Any:
         return self.policy.act(observation, info)
 
 
@@ -239,3 +210,4 @@ BUILTIN_ESCAPEES: dict[str, Callable[..., Any]] = {
     "circle": CircleEscapee,
 }
 TRUSTED_ESCAPEES = (*BUILTIN_ESCAPEES.values(), MLPEscapee)
+ESCAPEES = Registry("escapee", ENTRY_POINT_GROUP, BUILTIN_ESCAPEES)

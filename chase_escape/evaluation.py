@@ -2,8 +2,8 @@
 
 Episode ``i`` uses the env seed ``seed + i``; with an ensemble, the escapee of episode ``i`` is
 drawn from a generator seeded by that seed, so the same call gives the same episodes on every
-executor. Escapee names are resolved here, in the calling process, so escapees registered at run
-time work on pool and Ray workers too.
+executor. Chaser and escapee names are resolved here, in the calling process, so policies
+registered at run time work on pool and Ray workers too.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .actors import make_chaser
 from .escapees import NamedEscapee, make_escapee
 from .executors import EpisodeTask, SerialExecutor
 from .metrics import format_summary, summarize
@@ -27,6 +28,14 @@ def resolve_escapee(spec: Any) -> NamedEscapee:
     spec = "static" if spec is None else spec
     name = spec if isinstance(spec, str) else type(spec).__name__
     return NamedEscapee(name, make_escapee(spec))
+
+
+def resolve_chaser(spec: Any) -> Any:
+    """A registered chaser name made into its policy here, so that names registered at run time
+    work on pool and Ray workers; ``"mlp:<path>"`` and policy objects travel as they are."""
+    if isinstance(spec, str) and not spec.startswith("mlp:"):
+        return make_chaser(spec)
+    return spec
 
 
 @dataclass
@@ -50,6 +59,7 @@ def evaluation_tasks(
     batched: bool = True,
 ) -> list[EpisodeTask]:
     pool = [resolve_escapee(e) for e in (escapee if isinstance(escapee, (list, tuple)) else [escapee])]
+    chaser = resolve_chaser(chaser)
     tasks = []
     for i in range(episodes):
         s = seed + i

@@ -122,7 +122,14 @@ class MLPPolicy:
             raise ValueError("MLPPolicy normalizer: expected finite obs_mean and positive finite obs_std")
         self.obs_mean, self.obs_std = mean, std
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    #: the policy contract (chase_escape.actors): no episode state, normalised actions
+    stateful = False
+    action_units = "normalised"
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Nothing to reset: the policy keeps no episode state."""
+
+    def act(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
         """Action(s) for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``."""
         x = np.asarray(obs, dtype=np.float64)
         if self.obs_mean is not None:
@@ -322,7 +329,10 @@ class GaitPolicy:
     def reset(self, rng: np.random.Generator | None = None) -> None:
         self.phase = 0.0
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    stateful = True  # the trot generator's phase
+    action_units = "normalised"
+
+    def act(self, obs: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
         """The action for one observation; advances the phase by one control step."""
         x = np.asarray(obs, dtype=np.float64)
         out = self.mlp.act(np.concatenate((x, (math.sin(self.phase), math.cos(self.phase)))))

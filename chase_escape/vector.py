@@ -20,11 +20,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from .actors import Actor
 from .batched import BatchedGame, _check_batch_actions
+from .bounds import observation_bounds
 from .escapees import ESCAPEE_TIMEOUT, MLPEscapee
 from .evaluation import resolve_escapee
 from .records import CHASER, ESCAPEE
-from .rollout import EscapeeActor, escapee_rng
+from .rollout import escapee_rng
 
 
 class ChaserVectorEnv(gym.vector.VectorEnv):
@@ -60,11 +62,13 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
                              f"escapee {names} would be ignored; use scenario='learned'")  # fmt: skip
         limits = self.game.escapee_config
         # one actor per (row, escapee): stateful escapees must not share state across rows
-        self._actors = [[EscapeeActor(copy.deepcopy(s), limits, escapee_timeout) for s in self._specs]
+        self._actors = [[Actor("escapee", copy.deepcopy(s), limits, escapee_timeout) for s in self._specs]
                         for _ in range(self.num_envs)]  # fmt: skip
         self._learned = {k: s.policy for k, s in enumerate(self._specs) if isinstance(s.policy, MLPEscapee)}
-        self._inv = np.array([1.0 / limits.max_speed, 1.0 / limits.max_turn_rate])
-        self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
+        g = self.game  # ChaserEnv's box (chase_escape.bounds), and its clip to it
+        self._low, self._high = observation_bounds(g.chaser_config, g.scenario, g.max_steps, g.dt, g.default_d_min,
+                                                   g.escapee_config)["chaser"]  # fmt: skip
+        self.single_observation_space = gym.spaces.Box(self._low, self._high, dtype=np.float32)
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -80,7 +84,7 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
         self.game.reset([0] * self.num_envs)
         self._d_min_option = (options or {}).get("d_min")
         self._start(np.arange(self.num_envs))
-        return self.game.observations()[CHASER], self._infos()
+        return self._chaser_obs(), self._infos()
 
     def step(self, actions: Any):
         if not self._row_rngs:
@@ -92,17 +96,20 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
         ended = [r is not None for r in self.game.end_reason]
         terminated = np.array([r is not None and r != "time limit" for r in self.game.end_reason])
         truncated = np.array([r == "time limit" for r in self.game.end_reason])
-        obs = self.game.observations()[CHASER]
+        obs = self._chaser_obs()
         infos = self._infos()
         done = np.flatnonzero(ended)
         if len(done):
             infos["final_obs"] = obs.copy()
             infos["_final_obs"] = np.asarray(ended)
             self._start(done)
-            obs = self.game.observations()[CHASER]
+            obs = self._chaser_obs()
         return obs, rewards, terminated, truncated, infos
 
     # --- internals -------------------------------------------------------------------------------
+    def _chaser_obs(self) -> np.ndarray:
+        return np.minimum(np.maximum(self.game.observations()[CHASER], self._low), self._high)
+
     def _start(self, rows: np.ndarray) -> None:
         """New episodes in ``rows``, drawn as ``ChaserEnv.reset`` draws them: seed, then escapee."""
         seeds = []
@@ -121,12 +128,10 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
 
     def _escapee_actions(self, obs: np.ndarray) -> np.ndarray:
         out = np.zeros((self.num_envs, 2))
-        for k, learned in self._learned.items():  # MLPEscapee: twist, then EscapeeActor's normalisation
+        for k, learned in self._learned.items():  # MLPEscapee: one batched forward, normalised actions
             rows = np.flatnonzero(self._which == k)
             if len(rows):
-                a = learned.policy.act(obs[rows])
-                twist = np.stack((learned.limits.max_speed * a[:, 0], learned.limits.max_turn_rate * a[:, 1]), axis=1)
-                out[rows] = twist * self._inv
+                out[rows] = learned.policy.act(obs[rows])
         for i in range(self.num_envs):
             if int(self._which[i]) not in self._learned:
                 out[i] = self._actors[i][self._which[i]].act(obs[i], self._last_info.get(i, {}))

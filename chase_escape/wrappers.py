@@ -14,11 +14,13 @@ from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
+from .actors import Actor
 from .env import ChaseEscapeEnv
 from .evaluation import resolve_escapee
 from .records import CHASER, ESCAPEE
-from .rollout import ESCAPEE_TIMEOUT, ChaserActor, EscapeeActor, escapee_rng
+from .rollout import ESCAPEE_TIMEOUT, escapee_rng
 
 
 class ChaserEnv(gym.Env):
@@ -43,7 +45,8 @@ class ChaserEnv(gym.Env):
         specs = list(escapee) if isinstance(escapee, (list, tuple)) else [escapee]
         if not specs:
             raise ValueError("ChaserEnv: expected at least one escapee, got an empty list")
-        self.escapees = [EscapeeActor(resolve_escapee(s), self.game.escapee.config, escapee_timeout) for s in specs]
+        limits = self.game.escapee.config
+        self.escapees = [Actor("escapee", resolve_escapee(s), limits, escapee_timeout) for s in specs]
         if not self.game.scenario.escapee_acts and any(a.name != "static" for a in self.escapees):
             raise ValueError(
                 f"ChaserEnv: scenario {self.game.scenario.name!r} keeps the escapee still, so escapee "
@@ -96,7 +99,7 @@ class EscapeeEnv(gym.Env):
         **env_kwargs: Any,
     ):
         self.game = ChaseEscapeEnv(scenario=scenario, mode=mode, **env_kwargs)
-        self.chaser = ChaserActor(chaser_policy)
+        self.chaser = Actor("chaser", chaser_policy)
         self.d_min_range = d_min_range
         self.observation_space = self.game.observation_space(ESCAPEE)
         self.action_space = self.game.action_space(ESCAPEE)
@@ -108,14 +111,16 @@ class EscapeeEnv(gym.Env):
         if self.d_min_range is not None and "d_min" not in options:
             low, high = self.d_min_range
             options["d_min"] = high - (high - low) * float(self.np_random.random())  # in (low, high]
-        obs, infos = self.game.reset(seed=int(self.np_random.integers(2**31)), options=options)
-        self._obs = obs
+        episode_seed = int(self.np_random.integers(2**31))
+        obs, infos = self.game.reset(seed=episode_seed, options=options)
+        self.chaser.reset(np.random.default_rng([episode_seed, 3]))  # as rollout.play: a gait restarts its phase
+        self._obs, self._info = obs, infos
         return obs[ESCAPEE], infos[ESCAPEE]
 
     def step(self, action: Any):
-        actions = {CHASER: self.chaser.act(self._obs[CHASER]), ESCAPEE: action}
+        actions = {CHASER: self.chaser.act(self._obs[CHASER], self._info[CHASER]), ESCAPEE: action}
         obs, rewards, terms, truncs, infos = self.game.step(actions)
-        self._obs = obs
+        self._obs, self._info = obs, infos
         return obs[ESCAPEE], rewards[ESCAPEE], terms[ESCAPEE], truncs[ESCAPEE], infos[ESCAPEE]
 
     def render(self):

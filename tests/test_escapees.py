@@ -140,7 +140,8 @@ def test_saved_mlp_escapee_by_path(tmp_path):
     esc = make_escapee(f"mlp:{path}")
     obs = np.array([1.0, -0.5, 0.2])
     a = policy.act(obs)
-    assert esc.act(obs, {}) == pytest.approx((2.0 * a[0], 2.0 * a[1]))
+    assert esc.action_units == "normalised"  # the env's action as it is; the env scales it by its limits
+    np.testing.assert_array_equal(esc.act(obs, {}), a)
     ev = evaluate({"chaser": "unicycle", "scenario": "learned", "max_steps": 20}, "pursuit", f"mlp:{path}", 1)
     assert ev.episodes[0].length == 20
 
