@@ -18,7 +18,7 @@ from .base import Algorithm, RunError
 
 #: Per family, where its trainer and config classes live ("module:attr", imported when first used).
 _FAMILIES = {
-    "cmaes": (".adversarial:CMAESTrainer", ".config:CMAESConfig"),
+    "cmaes": (".cmaes_trainer:CMAESTrainer", ".config:CMAESConfig"),
     "actor-critic": (".matd3:MATD3Trainer", ".matd3:MATD3Config"),
     "sb3": (".sb3:SB3Trainer", ".sb3:SB3Config"),
 }

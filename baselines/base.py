@@ -1,14 +1,20 @@
 """The algorithm contract every trainer follows, and the run folder they share (lock, run.json,
 checkpoint loading); the registry of algorithms is :mod:`chase_escape_baselines.algorithms`.
 
-An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers:
+An algorithm is built as ``cls(config, run_dir, resume=False)`` and offers what the CLI, the
+grid and the reports use, and nothing else of it:
 
 - ``train(max_iterations=None, callback=None) -> bool``: run (or continue) training, checkpointing
-  after every iteration; ``callback(row) -> bool`` sees each iteration's log row and stops
-  training by returning ``False`` (the SB3 callback contract); returns whether training finished;
+  as it goes; ``callback(row) -> bool`` sees each iteration's log row and stops training by
+  returning ``False`` (the SB3 callback contract); returns whether training finished;
 - ``policies() -> dict``: the current policies (``"chaser"`` and, where there are any, the
-  escapee ``"ensemble"`` and ``"heldout"`` sets);
-- ``run_dir``: where the checkpoint, logs, plots and ``.npz`` policies live.
+  escapee ``"ensemble"`` and ``"heldout"`` sets, or the learned ``"escapee"``);
+- ``state.steps``, ``state.seconds``, ``state.log``: env steps, training seconds and the log rows,
+  whose metrics have the same names for every algorithm (``charts/``, ``losses/``, ``eval/``:
+  :mod:`chase_escape_baselines.run_folder`);
+- ``algo``, ``cfg``, ``run_dir`` and ``close()``; the run folder itself belongs to a
+  :class:`~chase_escape_baselines.run_folder.RunFolder` (lock, ``run.json``, atomic checkpoints,
+  metrics files, TensorBoard, progress bars), the same for every trainer.
 """
 
 from __future__ import annotations
@@ -24,12 +30,23 @@ from typing import Any, Protocol
 from chase_escape.checkpoint import atomic_write_bytes
 
 
+class TrainingState(Protocol):
+    steps: int
+    seconds: float
+    log: list[dict[str, Any]]
+
+
 class Algorithm(Protocol):
+    algo: str
+    cfg: Any
     run_dir: Path
+    state: TrainingState
 
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool: ...
 
     def policies(self) -> dict[str, Any]: ...
+
+    def close(self) -> None: ...
 
 
 class RunError(Exception):

@@ -1,18 +1,17 @@
-"""Algorithm 1 (Adversarial Training for Agile Locomotion) and the CMA-ES baselines, resumable.
+"""The CMA-ES trainer of every ``cmaes-*`` algorithm: Algorithm 1 and its baselines, resumable.
 
-Stages, each a run of CMA iterations (ask -> evaluate through the executor -> tell):
+Which stages an algorithm runs (Algorithm 1's generations of LearnToChase / LearnToEscape,
+``pi_single``, the hand-designed cone / circular / zigzag runs) is :mod:`.stages`; this module runs
+them, each a run of CMA iterations (ask -> evaluate through the executor -> tell):
 
-- ``cmaes-adversarial``: for generation g = 1..N: LearnToChase (generation 1 against the static
-  zigzag escapee pi_a^0; later ones in the ``learned`` scenario against adversaries sampled from
-  the ensemble, which starts as pi_a^0 plus any ``extra_escapees`` by name, the chaser
-  warm-started from the previous mean), then, for g < N, LearnToEscape:
-  K escapees from random weights, each with its own d_min from (0.5, 1.0], in ``escape`` mode (a
-  fall does not end the episode), trained side by side; a random split sends K - H of them to the
-  ensemble and H to the held-out set. The paper's 16 adversaries (8 + 8) are N - 1 = 2 escape
-  stages of K = 8, so no escape stage follows the last chase stage.
-- ``cmaes-single``: the same, but each chase stage plays only the newest trained adversary.
-- ``cmaes-cone`` / ``cmaes-circular`` / ``cmaes-zigzag``: one chase stage of sum(N_p) iterations
-  against a still target in that scenario.
+- chase stages train the chaser against a still target of the stage's scenario (generation 1 of
+  Algorithm 1: the static zigzag escapee pi_a^0) or, in the ``learned`` scenario, against
+  adversaries sampled from the ensemble (which starts as pi_a^0 plus any ``extra_escapees`` by
+  name; ``cmaes-single``: only the newest trained adversary), the chaser warm-started from the
+  previous mean;
+- escape stages (LearnToEscape) train K escapees from random weights, each with its own d_min
+  from (0.5, 1.0], in ``escape`` mode (a fall does not end the episode), side by side; a random
+  split sends K - H of them to the ensemble and H to the held-out set.
 
 A candidate's fitness is its mean return over ``chase_rollouts`` rollouts; every candidate of an
 iteration meets the same (seed, adversary) pairs (common random numbers), which keeps the ranking
@@ -23,7 +22,6 @@ killed run exactly: the resumed run's numbers equal an uninterrupted run's.
 
 from __future__ import annotations
 
-import pickle
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -32,7 +30,6 @@ from typing import Any
 
 import numpy as np
 
-from chase_escape.checkpoint import atomic_write_bytes
 from chase_escape.escapees import MLPEscapee, make_escapee
 from chase_escape.evaluation import NamedEscapee, evaluation_tasks
 from chase_escape.executors import EpisodeTask, make_executor
@@ -41,33 +38,13 @@ from chase_escape.policies import GaitPolicy, MLPPolicy, RunningMeanStd
 from chase_escape.robots import DotBot, chaser_dims
 from chase_escape.world import SIM_TIMESTEP
 
-from .base import load_checkpoint, open_run_dir
 from .cmaes import CMAES
 from .config import CMAESConfig
-from .logs import RunLogger
+from .plots import learning_curve
+from .run_folder import RunFolder, eval_metrics
+from .stages import Stage, plan_stages
 
 EVAL_SEED = 1_000_000  # evaluation episodes use seeds of their own, the same at every evaluation
-
-
-@dataclass(frozen=True)
-class Stage:
-    kind: str  # "chase" or "escape"
-    generation: int
-    iterations: int
-    scenario: str
-
-
-def plan_stages(algo: str, cfg: CMAESConfig) -> list[Stage]:
-    n = cfg.generations
-    if algo in ("cmaes-adversarial", "cmaes-single"):
-        stages = []
-        for g in range(1, n + 1):
-            stages.append(Stage("chase", g, cfg.chase_iterations[g - 1], "static_zigzag" if g == 1 else "learned"))
-            if g < n:
-                stages.append(Stage("escape", g, cfg.escape_iterations, "learned"))
-        return stages
-    scenario = algo.removeprefix("cmaes-")
-    return [Stage("chase", 1, sum(cfg.chase_iterations[:n]), scenario)]
 
 
 @dataclass
@@ -108,19 +85,18 @@ class CMAESTrainer:
         for name in names:
             make_escapee(name)  # an unknown name fails now, before the run folder is touched
         self._executor = None
-        self._lock = open_run_dir(self.run_dir, algo, config, resume)
+        self.folder = RunFolder(self.run_dir, algo, config, resume)
         try:
             if resume:
-                self.state: TrainState = load_checkpoint(self.run_dir / "checkpoint.pkl", TrainState, algo)
+                self.state: TrainState = self.folder.load_checkpoint(TrainState)
             else:
                 self.state = TrainState(rng=np.random.default_rng(config.seed), chaser_params=np.zeros(0), algo=algo,
                                         obs_rms=RunningMeanStd(self.obs_dim) if config.obs_norm else None)  # fmt: skip
                 self.state.chaser_params = self._chaser(None).get_params()  # zeros, sized for the policy class
                 self.state.ensemble = [Adversary(name, None, config.d_min, 0) for name in names]
-            self.logger = RunLogger(self.run_dir)
-            self.logger.rewrite(self.state.log)
+            self.folder.rewrite_metrics(self.state.log)
         except BaseException:
-            self._lock.release()
+            self.folder.close()
             raise
 
     # --- policies ------------------------------------------------------------------------------
@@ -185,7 +161,8 @@ class CMAESTrainer:
         try:
             while self.state.stage < len(self.stages):
                 stage = self.stages[self.state.stage]
-                bar = self.logger.progress(stage, self.state.iteration)
+                bar = self.folder.progress(stage.iterations, self.state.iteration,
+                                           f"gen {stage.generation} {stage.kind} ({stage.scenario})", "it")  # fmt: skip
                 while self.state.iteration < stage.iterations:
                     if max_iterations is not None and done >= max_iterations:
                         self.save_current_chaser()
@@ -193,7 +170,12 @@ class CMAESTrainer:
                     row = self._iterate(stage)
                     done += 1
                     self._checkpoint()
-                    self.logger.iteration(row, bar)
+                    self.folder.append_metrics(row)
+                    bar.update(1)
+                    role = "" if stage.kind == "chase" else "escapee_"
+                    bar.set_postfix(best=f"{row[f'charts/{role}fitness_best']:.2f}",
+                                    mean=f"{row[f'charts/{role}fitness_mean']:.2f}",
+                                    sps=f"{row['charts/SPS']:.0f}")  # fmt: skip
                     if callback is not None and callback(row) is False:
                         self.save_current_chaser()
                         return False
@@ -202,7 +184,8 @@ class CMAESTrainer:
                 self._checkpoint()
             return True
         finally:
-            self.logger.flush(self.state.log)
+            self.folder.rewrite_metrics(self.state.log)
+            self.folder.write_csv(self.state.log)
 
     def _iterate(self, stage: Stage) -> dict[str, Any]:
         t0 = time.perf_counter()
@@ -212,8 +195,9 @@ class CMAESTrainer:
         dt = time.perf_counter() - t0
         s.steps += row["steps"]
         s.seconds += dt
-        row.update(stage=s.stage, kind=stage.kind, generation=stage.generation, iteration=s.iteration,
-                   seconds=dt, sps=row["steps"] / dt, total_steps=s.steps, total_seconds=s.seconds)  # fmt: skip
+        row.update({"stage": s.stage, "kind": stage.kind, "generation": stage.generation, "iteration": s.iteration,
+                    "seconds": dt, "charts/SPS": row["steps"] / dt, "total_steps": s.steps,
+                    "total_seconds": s.seconds})  # fmt: skip
         s.log.append(row)
         return row
 
@@ -259,9 +243,7 @@ class CMAESTrainer:
                                  [self._spec(a) for a in opponents], c.eval_episodes, EVAL_SEED,
                                  symmetry_weight=c.symmetry_weight, batched=c.batched)  # fmt: skip
         summary = summarize(self.executor.map(tasks))
-        return {"eval_return_mean": summary["chaser_return_mean"], "eval_return_std": summary["chaser_return_std"],
-                "eval_catch_rate": summary["catch_rate"], "eval_fall_rate": summary["fall_rate"],
-                "eval_catches": summary["mean_catches"]}  # fmt: skip
+        return eval_metrics(summary)
 
     def _escape_iteration(self, stage: Stage) -> dict[str, Any]:
         s, c = self.state, self.cfg
@@ -296,7 +278,7 @@ class CMAESTrainer:
             cma_k.tell(fit)
             per_escapee.append(fit)
         allfit = np.concatenate(per_escapee)
-        row = _fitness_row(allfit, episodes)
+        row = _fitness_row(allfit, episodes, "escapee_")
         row["escapee_best"] = [float(f.max()) for f in per_escapee]
         row["escapee_mean"] = [float(f.mean()) for f in per_escapee]
         return row
@@ -323,7 +305,9 @@ class CMAESTrainer:
             s.escape_cmas, s.escape_d_mins = [], []
         s.stage += 1
         s.iteration = 0
-        self.logger.flush(s.log, plot=True)
+        self.folder.rewrite_metrics(s.log)
+        self.folder.write_csv(s.log)
+        learning_curve(s.log, self.run_dir / "learning_curve.png")
 
     def save_current_chaser(self) -> Path:
         """``chaser_current.npz``: the chaser's CMA mean now, for a run stopped mid-stage."""
@@ -332,7 +316,7 @@ class CMAESTrainer:
         return path
 
     def _checkpoint(self) -> None:
-        atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(self.state))
+        self.folder.save_checkpoint(self.state)
 
     def close(self) -> None:
         """Stop the workers and give the run folder up (safe to call twice)."""
@@ -341,15 +325,16 @@ class CMAESTrainer:
                 self._executor.close()
                 self._executor = None
         finally:
-            self._lock.release()
+            self.folder.close()
 
 
-def _fitness_row(fitness: np.ndarray, episodes: list) -> dict[str, Any]:
+def _fitness_row(fitness: np.ndarray, episodes: list, role: str = "") -> dict[str, Any]:
+    """The population's fitness (``charts/fitness_*`` for the chaser, ``charts/escapee_fitness_*``)."""
     return {
-        "fitness_mean": float(fitness.mean()),
-        "fitness_std": float(fitness.std()),
-        "fitness_best": float(fitness.max()),
-        "catches": float(np.mean([e.catches for e in episodes])),
-        "fall_rate": 100.0 * float(np.mean([e.fall_step is not None for e in episodes])),
+        f"charts/{role}fitness_mean": float(fitness.mean()),
+        f"charts/{role}fitness_std": float(fitness.std()),
+        f"charts/{role}fitness_best": float(fitness.max()),
+        "charts/catches": float(np.mean([e.catches for e in episodes])),
+        "charts/fall_rate": 100.0 * float(np.mean([e.fall_step is not None for e in episodes])),
         "steps": int(sum(e.length for e in episodes)),
     }

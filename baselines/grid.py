@@ -25,6 +25,8 @@ from chase_escape.checkpoint import atomic_write_bytes
 
 from .algorithms import algorithm, default_config, make_algorithm
 
+EVAL_KEY = "eval/chaser_return"  # what the table is sorted by, the same name for every trainer
+
 
 def grid_points(grid: dict[str, list[str]]) -> list[list[str]]:
     """Every combination, as ``FIELD=VALUE`` lists."""
@@ -51,9 +53,10 @@ def run_trial(job: tuple[str, str, list[str], str]) -> dict[str, Any]:
     trainer = make_algorithm(algo, cfg, run_dir, resume=resume)
     try:
         trainer.train()
-        last = trainer.state.log[-1]
+        # every trainer's rows share the eval/ names (run_folder): the last evaluation is the result
+        last = next((r for r in reversed(trainer.state.log) if EVAL_KEY in r), {})
         row = {"job": [algo, preset, list(assignments)], "point": dict(a.split("=", 1) for a in assignments),
-               "metrics": {k: v for k, v in last.items() if k.startswith("eval")}, "run": str(run_dir)}  # fmt: skip
+               "metrics": {k: v for k, v in last.items() if k.startswith("eval/")}, "run": str(run_dir)}  # fmt: skip
     finally:
         trainer.close()
     atomic_write_bytes(result_file, json.dumps(row).encode())
@@ -74,9 +77,7 @@ def grid_search(
     jobs = [(algo, preset, [*base, *p], str(out / trial_folder(algo, preset, [*base, *p]))) for p in points]
     trials = executor.call(run_trial, jobs)
     rows = [{**{k: t["point"][k] for k in grid}, **t["metrics"], "run": t["run"]} for t in trials]
-    key = next((k for k in ("eval/chaser_return", "eval_return_mean") if k in rows[0]), None)
-    if key is not None:
-        rows.sort(key=lambda r: -r[key])
+    rows.sort(key=lambda r: -r.get(EVAL_KEY, float("-inf")))
     cols = [*grid, *sorted({k for t in trials for k in t["metrics"]}), "run"]
     buf = io.StringIO()
     writer = csv.DictWriter(buf, cols, extrasaction="ignore")

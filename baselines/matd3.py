@@ -1,9 +1,6 @@
-"""MATD3 and MADDPG in torch, collecting data through the shared rollout API (``chase_escape.play``).
-
-Decentralised actors (the 2x64 tanh MLP of the CMA-ES policies, exported to the same ``.npz``
-format) and centralised critics ``Q_i(s, a_chaser, a_escapee)`` over the env's global state, one
-set per learning agent; target networks with Polyak averaging; a replay buffer; Gaussian
-exploration noise.
+"""The MATD3 and MADDPG trainers: their config, checkpointed state and training loop, collecting data
+through the shared rollout API (``chase_escape.play``) into a replay buffer (:mod:`.replay_buffer`)
+for the learner (:mod:`.matd3_learner`), with Gaussian exploration noise.
 
 MATD3 (Ackermann et al. 2019) = MADDPG (Lowe et al. 2017) with three settings changed, as SB3's
 TD3 relates to DDPG: twin critics with the minimum in the target (``n_critics=2``), target-policy
@@ -14,9 +11,6 @@ it out), and delayed actor and target updates (``policy_delay=2``). MADDPG is ``
 
 from __future__ import annotations
 
-import copy
-import json
-import pickle
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -25,20 +19,23 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 
-from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.actors import FunctionPolicy
 from chase_escape.env import ChaseEscapeEnv
 from chase_escape.escapees import make_escapee
 from chase_escape.evaluation import evaluate
-from chase_escape.policies import MLPPolicy
-from chase_escape.records import CHASER, ESCAPEE
-from chase_escape.rollout import Transition, play
+from chase_escape.records import AGENTS, CHASER, ESCAPEE
+from chase_escape.rollout import play
 
-from .base import load_checkpoint, open_run_dir
 from .config import ENV_HELP, EnvConfig, _f
+from .matd3_learner import MATD3, AgentNets, NoisyActor, actor_to_policy, linear_layers
+from .replay_buffer import ReplayBuffer
+from .run_folder import RunFolder, eval_metrics
 
-AGENTS = (CHASER, ESCAPEE)
+# the learner and the buffer live in their own modules; these names stay importable from here,
+# where checkpoints pickled before the split look for them
+__all__ = ["MATD3", "AgentNets", "MATD3Config", "MATD3State", "MATD3Trainer", "NoisyActor", "ReplayBuffer",
+           "actor_to_policy", "config_for", "linear_layers"]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -87,182 +84,6 @@ class MATD3Config(EnvConfig):
 MADDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
 
 
-def _mlp(n_in: int, n_out: int, hidden: tuple[int, ...], out_tanh: bool) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    sizes = (n_in, *hidden)
-    for a, b in zip(sizes[:-1], sizes[1:]):
-        layers += [nn.Linear(a, b), nn.Tanh()]
-    layers.append(nn.Linear(sizes[-1], n_out))
-    if out_tanh:
-        layers.append(nn.Tanh())
-    return nn.Sequential(*layers)
-
-
-def actor_to_policy(actor: nn.Sequential, metadata: dict[str, Any]) -> MLPPolicy:
-    """The torch actor as an ``MLPPolicy`` (the same network, tanh everywhere)."""
-    return MLPPolicy.from_layers(linear_layers(actor), metadata)
-
-
-def linear_layers(modules: Any) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``(weight, bias)`` of every ``nn.Linear`` in ``modules``, in order."""
-    return [
-        (m.weight.detach().cpu().numpy(), m.bias.detach().cpu().numpy()) for m in modules if isinstance(m, nn.Linear)
-    ]
-
-
-class ReplayBuffer:
-    """Transitions as float32 arrays: global state, per-agent obs / action / reward, done."""
-
-    def __init__(self, capacity: int, dims: dict[str, int]) -> None:
-        self.capacity, self.size, self.pos = capacity, 0, 0
-        self.data = {k: np.zeros((capacity, d), np.float32) for k, d in dims.items()}
-
-    def add(self, row: dict[str, np.ndarray]) -> None:
-        for k, v in row.items():
-            self.data[k][self.pos] = v
-        self.pos = (self.pos + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-
-    def add_transition(self, t: Transition, first: bool) -> None:
-        """Store a ``play`` transition. Its next actions are filled by the following transition
-        (``first=False``); an episode's last one keeps its own actions as the next ones."""
-        if not first and self.size:
-            prev = (self.pos - 1) % self.capacity
-            for a in AGENTS:
-                self.data[f"next_act_{a}"][prev] = t.actions[a]
-        row = {"state": t.state, "next_state": t.next_state, "done": float(t.terminations[CHASER])}
-        for a in AGENTS:
-            row |= {f"obs_{a}": t.obs[a], f"next_obs_{a}": t.next_obs[a], f"act_{a}": t.actions[a],
-                    f"next_act_{a}": t.actions[a], f"rew_{a}": t.rewards[a]}  # fmt: skip
-        self.add(row)
-
-    def sample(self, n: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
-        idx = rng.integers(self.size, size=n)
-        return {k: torch.from_numpy(v[idx]) for k, v in self.data.items()}
-
-    def __getstate__(self) -> dict[str, Any]:  # only the filled part travels into checkpoints
-        return {"capacity": self.capacity, "size": self.size, "pos": self.pos,
-                "data": {k: v[: self.size].copy() for k, v in self.data.items()}}  # fmt: skip
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.capacity, self.size, self.pos = state["capacity"], state["size"], state["pos"]
-        self.data = {}
-        for k, v in state["data"].items():
-            full = np.zeros((self.capacity, v.shape[1]), np.float32)
-            full[: len(v)] = v
-            self.data[k] = full
-
-
-class AgentNets(nn.Module):
-    """One learning agent: actor, its target, ``n_critics`` centralised critics and their targets."""
-
-    def __init__(self, obs_dim: int, act_dim: int, critic_in: int, cfg: MATD3Config) -> None:
-        super().__init__()
-        self.actor = _mlp(obs_dim, act_dim, cfg.hidden, out_tanh=True)
-        self.critics = nn.ModuleList(_mlp(critic_in, 1, cfg.hidden, out_tanh=False) for _ in range(cfg.n_critics))
-        self.actor_target = copy.deepcopy(self.actor)
-        self.critic_targets = copy.deepcopy(self.critics)
-        for p in [*self.actor_target.parameters(), *self.critic_targets.parameters()]:
-            p.requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.critic_lr)
-
-
-class MATD3:
-    """The learner: ``update(batch)`` does one gradient step for every learning agent."""
-
-    def __init__(self, dims: dict[str, int], cfg: MATD3Config, learners: tuple[str, ...]) -> None:
-        self.cfg, self.learners, self.dims = cfg, learners, dims
-        critic_in = dims["state"] + dims[f"act_{CHASER}"] + dims[f"act_{ESCAPEE}"]
-        self.nets = {a: AgentNets(dims[f"obs_{a}"], dims[f"act_{a}"], critic_in, cfg) for a in learners}
-        self.updates = 0
-
-    def target_actions(self, agent: str, next_obs: torch.Tensor, noise: torch.Tensor | None = None) -> torch.Tensor:
-        """``clip(mu'(o') + clip(eps, -c, c), -1, 1)``; eps ~ N(0, target_noise^2) unless given."""
-        a = self.nets[agent].actor_target(next_obs)
-        if self.cfg.target_noise > 0:
-            if noise is None:
-                noise = torch.randn_like(a) * self.cfg.target_noise
-            a = a + noise.clamp(-self.cfg.target_noise_clip, self.cfg.target_noise_clip)
-        return a.clamp(-1.0, 1.0)
-
-    def td_target(
-        self, agent: str, batch: dict[str, torch.Tensor], next_actions: dict[str, torch.Tensor]
-    ) -> torch.Tensor:
-        """``r + gamma (1 - done) min_j Q'_j(s', a'_chaser, a'_escapee)``."""
-        x = torch.cat([batch["next_state"], next_actions[CHASER], next_actions[ESCAPEE]], dim=1)
-        q = torch.stack([c(x) for c in self.nets[agent].critic_targets]).min(dim=0).values
-        return batch[f"rew_{agent}"] + self.cfg.gamma * (1.0 - batch["done"]) * q
-
-    def _next_actions(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        out = {}
-        for a in AGENTS:
-            if a in self.nets:
-                out[a] = self.target_actions(a, batch[f"next_obs_{a}"])
-            else:  # a fixed opponent: its recorded next action stands in for its policy
-                out[a] = batch[f"next_act_{a}"]
-        return out
-
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        cfg, stats = self.cfg, {}
-        with torch.no_grad():
-            next_actions = self._next_actions(batch)
-        self.updates += 1
-        for agent in self.learners:
-            nets = self.nets[agent]
-            with torch.no_grad():
-                y = self.td_target(agent, batch, next_actions)
-            x = torch.cat([batch["state"], batch[f"act_{CHASER}"], batch[f"act_{ESCAPEE}"]], dim=1)
-            critic_loss = sum(((c(x) - y) ** 2).mean() for c in nets.critics)
-            nets.critic_opt.zero_grad()
-            critic_loss.backward()
-            nets.critic_opt.step()
-            stats[f"losses/critic_{agent}"] = float(critic_loss.detach())
-            if self.updates % cfg.policy_delay == 0:
-                acts = {a: batch[f"act_{a}"] for a in AGENTS}
-                acts[agent] = nets.actor(batch[f"obs_{agent}"])
-                xa = torch.cat([batch["state"], acts[CHASER], acts[ESCAPEE]], dim=1)
-                actor_loss = -nets.critics[0](xa).mean()
-                nets.actor_opt.zero_grad()
-                actor_loss.backward()
-                nets.actor_opt.step()
-                stats[f"losses/actor_{agent}"] = float(actor_loss.detach())
-                with torch.no_grad():
-                    for net, target in ((nets.actor, nets.actor_target), (nets.critics, nets.critic_targets)):
-                        for p, tp in zip(net.parameters(), target.parameters()):
-                            tp.mul_(1.0 - cfg.tau).add_(p, alpha=cfg.tau)
-        return stats
-
-
-class NoisyActor:
-    """Behaviour policy for ``play``: the actor plus Gaussian noise, clipped to [-1, 1]."""
-
-    def __init__(self, actor: nn.Module, noise: float, rng: np.random.Generator, random_actions: bool) -> None:
-        self.actor, self.noise, self.rng, self.random_actions = actor, noise, rng, random_actions
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        dim = self.actor[-2].out_features
-        if self.random_actions:
-            return self.rng.uniform(-1.0, 1.0, dim)
-        with torch.no_grad():
-            a = self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(np.float64)
-        return np.clip(a + self.rng.normal(0.0, self.noise, dim), -1.0, 1.0)
-
-
-class _TwistEscapee:
-    """An escapee policy (``reset`` / ``act -> (v, omega)``) around a normalised-action callable."""
-
-    def __init__(self, act: Callable[[np.ndarray], np.ndarray], max_speed: float, max_turn_rate: float) -> None:
-        self.act_fn, self.scale = act, np.array([max_speed, max_turn_rate])
-
-    def reset(self, rng: np.random.Generator) -> None:
-        pass
-
-    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
-        v, w = self.act_fn(observation) * self.scale
-        return float(v), float(w)
-
-
 @dataclass
 class MATD3State:
     learner: MATD3
@@ -284,13 +105,13 @@ class MATD3Trainer:
         torch.set_num_threads(1)  # 2x64 networks: threads cost more than they give
         self.env = ChaseEscapeEnv(**config.env_kwargs())
         try:
-            self._lock = open_run_dir(self.run_dir, algo, config, resume)
+            self.folder = RunFolder(self.run_dir, algo, config, resume)
         except BaseException:
             self.env.close()
             raise
         if resume:
             try:
-                self.state: MATD3State = load_checkpoint(self.run_dir / "checkpoint.pkl", MATD3State, algo)
+                self.state: MATD3State = self.folder.load_checkpoint(MATD3State)
             except BaseException:
                 self.close()
                 raise
@@ -316,10 +137,7 @@ class MATD3Trainer:
                                     np.random.default_rng(config.seed), torch.get_rng_state())  # fmt: skip
             self.state.algo = algo
         torch.set_rng_state(self.state.torch_rng)
-        # Rows appended after the last checkpoint are dropped: a resumed run re-runs those episodes.
-        atomic_write_bytes(
-            self.run_dir / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in self.state.log).encode()
-        )
+        self.folder.rewrite_metrics(self.state.log)
 
     # --- policies ------------------------------------------------------------------------------
     def policies(self) -> dict[str, Any]:
@@ -334,23 +152,22 @@ class MATD3Trainer:
         return out
 
     def _escapee_for_play(self, noisy: bool, random_actions: bool = False) -> Any:
-        s, limits = self.state, self.env.escapee.config
+        s = self.state
         if ESCAPEE not in s.learner.nets:
             return make_escapee(self.cfg.escapee)
         actor = s.learner.nets[ESCAPEE].actor
-        fn = NoisyActor(actor, self.cfg.exploration_noise if noisy else 0.0, s.rng, random_actions)
-        return _TwistEscapee(fn, limits.max_speed, limits.max_turn_rate)
+        # the actor's normalised action is the env's action: no twist in between
+        return FunctionPolicy(NoisyActor(actor, self.cfg.exploration_noise if noisy else 0.0, s.rng, random_actions),
+                              "escapee actor")  # fmt: skip
 
     # --- training ------------------------------------------------------------------------------
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:
-        from tqdm.auto import tqdm
-
         s, cfg, done = self.state, self.cfg, 0
         last_checkpoint = time.perf_counter()
         # A wall-clock budget shows as seconds (it is the one that binds when it is set), else episodes.
         timed = bool(cfg.max_seconds)
-        bar = tqdm(total=cfg.max_seconds if timed else cfg.episodes, initial=round(s.seconds) if timed else s.episode,
-                   desc=f"{self.algo} ({cfg.chaser})", unit="s" if timed else "ep", dynamic_ncols=True)  # fmt: skip
+        bar = self.folder.progress(cfg.max_seconds if timed else cfg.episodes, int(s.seconds) if timed else s.episode,
+                                   f"{self.algo} ({cfg.chaser})", "s" if timed else "ep")  # fmt: skip
         while s.episode < cfg.episodes and not (cfg.max_seconds and s.seconds >= cfg.max_seconds):
             if max_iterations is not None and done >= max_iterations:
                 break
@@ -359,23 +176,24 @@ class MATD3Trainer:
             if time.perf_counter() - last_checkpoint >= cfg.checkpoint_seconds:
                 self._checkpoint()
                 last_checkpoint = time.perf_counter()
-            with open(self.run_dir / "metrics.jsonl", "a") as f:
-                f.write(json.dumps(row) + "\n")
-            bar.update(min(s.seconds, cfg.max_seconds) - bar.n if timed else 1)
+            self.folder.append_metrics(row)
+            bar.update(int(min(s.seconds, cfg.max_seconds)) - bar.n if timed else 1)  # whole seconds on the bar
             returns = (row["charts/episodic_return_chaser"], row["charts/episodic_return_escapee"])
             bar.set_postfix(episode=s.episode, chaser=f"{returns[0]:.2f}", escapee=f"{returns[1]:.2f}",
-                            SPS=f"{row['SPS']:.0f}")  # fmt: skip
+                            SPS=f"{row['charts/SPS']:.0f}")  # fmt: skip
             if callback is not None and callback(row) is False:
                 break
         bar.close()
         self._checkpoint()
+        self.folder.rewrite_metrics(s.log)
+        self.folder.write_csv(s.log)
         self.save_policies()
         return s.episode >= cfg.episodes or bool(cfg.max_seconds and s.seconds >= cfg.max_seconds)
 
     def _checkpoint(self) -> None:
         # The replay buffer makes this costly (tens of MB), hence every checkpoint_seconds.
         self.state.torch_rng = torch.get_rng_state()
-        atomic_write_bytes(self.run_dir / "checkpoint.pkl", pickle.dumps(self.state))
+        self.folder.save_checkpoint(self.state)
 
     def _episode(self) -> dict[str, Any]:
         s, cfg = self.state, self.cfg
@@ -408,7 +226,7 @@ class MATD3Trainer:
         s.seconds += dt
         row = {"episode": s.episode, "steps": n, "total_steps": s.steps, "seconds": dt, "total_seconds": s.seconds,
                "charts/episodic_return_chaser": ret[CHASER], "charts/episodic_return_escapee": ret[ESCAPEE],
-               "catches": catches, "updates": s.learner.updates, "SPS": n / dt, **stats}  # fmt: skip
+               "charts/catches": catches, "updates": s.learner.updates, "charts/SPS": n / dt, **stats}  # fmt: skip
         row.update(evaluation)
         s.log.append(row)
         return row
@@ -416,13 +234,7 @@ class MATD3Trainer:
     def evaluate(self, episodes: int, seed: int = 1_000_000) -> dict[str, float]:
         pols = self.policies()
         escapee = pols.get("escapee", self.cfg.escapee)
-        summary = evaluate(self.cfg.env_kwargs(), pols["chaser"], escapee, episodes, seed).summary
-        return {
-            "eval/chaser_return": summary["chaser_return_mean"],
-            "eval/escapee_return": summary["escapee_return_mean"],
-            "eval/catch_rate": summary["catch_rate"],
-            "eval/catches": summary["mean_catches"],
-        }
+        return eval_metrics(evaluate(self.cfg.env_kwargs(), pols["chaser"], escapee, episodes, seed).summary)
 
     def save_policies(self) -> None:
         for role, policy in self.policies().items():
@@ -433,7 +245,7 @@ class MATD3Trainer:
         try:
             self.env.close()
         finally:
-            self._lock.release()
+            self.folder.close()
 
 
 def config_for(algo: str, **fields_: Any) -> MATD3Config:

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from .run_folder import standard_row
+
 
 def learning_curve(log: list[dict[str, Any]], path: str | Path) -> Path:
     import matplotlib
@@ -15,6 +17,7 @@ def learning_curve(log: list[dict[str, Any]], path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    log = [standard_row(r) for r in log]  # rows of older runs plot too
     chase = [r for r in log if r["kind"] == "chase"]
     escape = [r for r in log if r["kind"] == "escape"]
     fig, axes = plt.subplots(2 if escape else 1, 1, figsize=(8, 6 if escape else 4), squeeze=False)
@@ -24,12 +27,12 @@ def learning_curve(log: list[dict[str, Any]], path: str | Path) -> Path:
     for g in sorted({r["generation"] for r in chase}):
         rows = [r for r in chase if r["generation"] == g]
         x = x0 + np.arange(1, len(rows) + 1)
-        mean = np.array([r["fitness_mean"] for r in rows])
-        std = np.array([r["fitness_std"] for r in rows])
+        mean = np.array([r["charts/fitness_mean"] for r in rows])
+        std = np.array([r["charts/fitness_std"] for r in rows])
         colour = colours[(g - 1) % len(colours)]
         ax.plot(x, mean, color=colour, label=f"generation {g}")
         ax.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25)
-        ev = [(xi, r["eval_return_mean"]) for xi, r in zip(x, rows) if "eval_return_mean" in r]
+        ev = [(xi, r["eval/chaser_return"]) for xi, r in zip(x, rows) if "eval/chaser_return" in r]
         if ev:
             ax.plot(*zip(*ev), "o", color=colour, markersize=4, markeredgecolor="black")
         x0 += len(rows)

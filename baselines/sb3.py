@@ -12,7 +12,6 @@ exported chaser evaluated, so ``--resume`` continues from the last chunk (SAC wi
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 import time
@@ -24,14 +23,14 @@ from typing import Any
 import torch
 from torch import nn
 
-from chase_escape.checkpoint import atomic_write_bytes
 from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
 from chase_escape.wrappers import ChaserEnv
 
-from .base import RunError, open_run_dir
+from .base import RunError
 from .config import ENV_HELP, EnvConfig, _f
 from .matd3 import linear_layers
+from .run_folder import RunFolder, eval_metrics
 
 
 @dataclass(frozen=True)
@@ -86,7 +85,7 @@ class SB3Trainer:
         cls = SAC if algo == "sb3-sac" else PPO
         model_path = self.run_dir / "model.zip"
         try:
-            self._lock = open_run_dir(self.run_dir, algo, config, resume, marker="model.zip")
+            self.folder = RunFolder(self.run_dir, algo, config, resume, marker="model.zip")
         except BaseException:
             self.venv.close()
             raise
@@ -99,7 +98,7 @@ class SB3Trainer:
                                "or start a new run with another --out") from None  # fmt: skip
             if algo == "sb3-sac" and (self.run_dir / "replay_buffer.pkl").exists():
                 self.model.load_replay_buffer(self.run_dir / "replay_buffer.pkl")
-            self.log = [json.loads(line) for line in (self.run_dir / "metrics.jsonl").read_text().splitlines()]
+            self.log = self.folder.read_metrics()
         else:
             kwargs = {"net_arch": [64, 64], "activation_fn": nn.Tanh}
             self.model = cls("MlpPolicy", self.venv, learning_rate=config.learning_rate, seed=config.seed,
@@ -130,9 +129,8 @@ class SB3Trainer:
             dt = time.perf_counter() - t0
             summary = evaluate(cfg.env_kwargs(), self.policies()["chaser"], list(cfg.escapees), cfg.eval_episodes,
                                1_000_000).summary  # fmt: skip
-            row = {"total_steps": self.steps, "seconds": dt, "SPS": chunk / dt,
-                   "eval/chaser_return": summary["chaser_return_mean"], "eval/catches": summary["mean_catches"],
-                   "eval/catch_rate": summary["catch_rate"]}  # fmt: skip
+            row = {"total_steps": self.steps, "seconds": dt, "total_seconds": self.seconds + dt,
+                   "charts/SPS": chunk / dt, **eval_metrics(summary)}  # fmt: skip
             self._checkpoint(row)
             done += 1
             if callback is not None and callback(row) is False:
@@ -151,11 +149,13 @@ class SB3Trainer:
             self.model.save_replay_buffer(tmp)
             os.replace(tmp, self.run_dir / "replay_buffer.pkl")
         self.log.append(row)
-        atomic_write_bytes(self.run_dir / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in self.log).encode())
+        self.folder.rewrite_metrics(self.log[:-1])
+        self.folder.append_metrics(row)
+        self.folder.write_csv(self.log)
 
     def close(self) -> None:
         """Close the envs and give the run folder up (safe to call twice)."""
         try:
             self.venv.close()
         finally:
-            self._lock.release()
+            self.folder.close()

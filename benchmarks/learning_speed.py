@@ -2,8 +2,9 @@
 for several trainer configurations side by side, the same seeds and the same wall-clock budget.
 
 Each configuration trains against the static zigzag targets of generation 1 for
-``--budget-minutes`` of training wall-clock (evaluations not counted) and, every
-``--eval-minutes``, the CMA mean is tested on seeds the training never draws:
+``--budget-minutes`` of training wall-clock (evaluations not counted; or ``--budget-sim-steps``
+simulation steps, which do not depend on how busy the machine is) and, every ``--eval-minutes``
+(``--eval-sim-steps``), the CMA mean is tested on seeds the training never draws:
 
 - M1: 6 s (3000 simulation steps) without a fall on 10 of 10 static-zigzag seeds, reaching at
   least the first target in each (a robot that stands still never falls: the bare rule is met by
@@ -41,7 +42,7 @@ import numpy as np
 from chase_escape.evaluation import evaluation_tasks
 from chase_escape.metrics import summarize
 from chase_escape.world import SIM_TIMESTEP
-from chase_escape_baselines.adversarial import CMAESTrainer
+from chase_escape_baselines.cmaes_trainer import CMAESTrainer
 from chase_escape_baselines.presets import preset
 
 ZIGZAG_SEED = 7_000_000  # evaluation seeds; training draws its seeds from the run's generator
@@ -93,16 +94,27 @@ def run_config(name: str, overrides: list[str], args: argparse.Namespace, seed: 
               f"sine {point['sine_catch_rate']:.0f} % caught, {point['sine_fall_rate']:.0f} % fell",
               flush=True)  # fmt: skip
 
+    # a budget in simulation steps (the same physics for every configuration, whatever its
+    # population, rollouts or control rate) does not depend on how busy the machine is; the
+    # default, in training minutes, does
+    by_steps = args.budget_sim_steps is not None
+
+    def progress() -> float:
+        return trainer.state.steps * cfg.action_repeat if by_steps else trainer.state.seconds
+
+    step = args.eval_sim_steps if by_steps else 60.0 * args.eval_minutes
+    limit = args.budget_sim_steps if by_steps else budget
+
     def callback(row: dict[str, Any]) -> bool:
         nonlocal next_eval
-        if trainer.state.seconds >= next_eval:
+        if progress() >= next_eval:
             evaluate_now()
-            next_eval = trainer.state.seconds + 60.0 * args.eval_minutes
-        return trainer.state.seconds < budget
+            next_eval = progress() + step
+        return progress() < limit
 
     try:
         evaluate_now()  # the zero policy: the starting point
-        next_eval = 60.0 * args.eval_minutes
+        next_eval = step
         trainer.train(callback=callback)
         if points[-1]["iteration"] != trainer.state.iteration:
             evaluate_now()
@@ -191,6 +203,11 @@ def main() -> None:
     parser.add_argument("--preset", default="small")
     parser.add_argument("--budget-minutes", type=float, default=10.0, help="training wall-clock per run")
     parser.add_argument("--eval-minutes", type=float, default=1.0, help="training minutes between evaluations")
+    parser.add_argument("--budget-sim-steps", type=float, default=None,
+                        help="a budget of simulation steps (policy steps x action_repeat) instead of minutes, "
+                             "independent of the machine's load")  # fmt: skip
+    parser.add_argument("--eval-sim-steps", type=float, default=1e6,
+                        help="with --budget-sim-steps: simulation steps between evaluations")  # fmt: skip
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--zigzag-episodes", type=int, default=10)
     parser.add_argument("--sine-episodes", type=int, default=20)
@@ -214,12 +231,15 @@ def main() -> None:
     for seed in args.seeds:
         for name, *overrides in configs:
             results.append(run_config(name, overrides, args, seed))
-            summary = {"preset": args.preset, "budget_minutes": args.budget_minutes, "workers": args.workers,
+            summary = {"preset": args.preset, "budget_minutes": args.budget_minutes,
+                       "budget_sim_steps": args.budget_sim_steps, "workers": args.workers,
                        "sim_timestep": SIM_TIMESTEP, "wall_minutes": (time.perf_counter() - t0) / 60,
                        "results": results}  # fmt: skip
             (out / "learning_speed.json").write_text(json.dumps(summary, indent=1, default=_json))
             plot(results, out / "learning_speed.png")
-    print(f"\nLearnToChase (generation 1), preset {args.preset}, {args.budget_minutes:g} training minutes per run, "
+    budget_text = (f"{args.budget_sim_steps:,.0f} simulation steps" if args.budget_sim_steps is not None
+                   else f"{args.budget_minutes:g} training minutes")  # fmt: skip
+    print(f"\nLearnToChase (generation 1), preset {args.preset}, {budget_text} per run, "
           f"{args.workers} workers; milestones as training minutes / env steps")  # fmt: skip
     print(table(results))
     print(f"\n{out / 'learning_speed.json'}, {out / 'learning_speed.png'}")

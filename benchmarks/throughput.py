@@ -6,7 +6,7 @@ env; it just skips everything the env adds (validation, observations, rewards, i
 in the reference pose (a fallen robot simulates faster and would flatter the figure). Rounds are
 interleaved and the median kept, since the machine is shared. Target: env >= 0.95 x plain.
 
-    python benchmarks/throughput.py [--steps 4000] [--rounds 5]
+    python benchmarks/throughput.py [--steps 4000] [--rounds 5] [--action-repeat 4]
 """
 
 from __future__ import annotations
@@ -54,23 +54,26 @@ class PlainLoop:
 
 
 class EnvLoop:
-    def __init__(self) -> None:
-        self.env = chase_escape.parallel_env(chaser="laikago", scenario="cone")
+    """The env, counting simulation steps: ``action_repeat`` per env step."""
+
+    def __init__(self, action_repeat: int = 1) -> None:
+        self.repeat = action_repeat
+        self.env = chase_escape.parallel_env(chaser="laikago", scenario="cone", action_repeat=action_repeat)
         self.env.reset(seed=0)
         self.action = {"chaser_0": np.zeros(12), "escapee_0": np.zeros(2)}
 
     def run(self, steps: int) -> float:
         env, action = self.env, self.action
         t0 = time.perf_counter()
-        for _ in range(steps):
+        for _ in range(steps // self.repeat):
             env.step(action)
             if not env.agents:
                 env.reset()
-        return steps / (time.perf_counter() - t0)
+        return (steps // self.repeat) * self.repeat / (time.perf_counter() - t0)
 
 
-def measure(steps: int, rounds: int) -> tuple[float, float]:
-    plain, env = PlainLoop(), EnvLoop()
+def measure(steps: int, rounds: int, action_repeat: int = 1) -> tuple[float, float]:
+    plain, env = PlainLoop(), EnvLoop(action_repeat)
     plain_sps, env_sps = [], []
     for _ in range(rounds):
         plain_sps.append(plain.run(steps))
@@ -82,11 +85,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--action-repeat", type=int, default=1,
+                        help="the env's action_repeat (the small preset's 4: the env's own work per simulation step "
+                             "is divided by it); steps/s count simulation steps")  # fmt: skip
     args = parser.parse_args()
+    print(f"action_repeat {args.action_repeat}")
     print(f"{'processes':>9} {'plain steps/s':>14} {'env steps/s':>12} {'env/plain':>10}")
     for procs in (1, 2):
         with mp.get_context("spawn").Pool(procs) as pool:
-            results = pool.starmap(measure, [(args.steps, args.rounds)] * procs)
+            results = pool.starmap(measure, [(args.steps, args.rounds, args.action_repeat)] * procs)
         plain = sum(r[0] for r in results)
         env = sum(r[1] for r in results)
         print(f"{procs:>9} {plain:>14.0f} {env:>12.0f} {env / plain:>10.3f}")

@@ -117,8 +117,9 @@ def test_cmaes_training_is_the_same_batched_or_not(tmp_path):
     # CMA-ES ranks candidates: fitness equal to ~1e-15 gives the same ranking, so the same run
     np.testing.assert_array_equal(rows["paramsTrue"], rows["paramsFalse"])
     for a, b in zip(rows[True], rows[False], strict=True):
-        assert a["fitness_mean"] == pytest.approx(b["fitness_mean"], abs=RETURN_TOLERANCE)
-        assert a["catches"] == b["catches"] and a["steps"] == b["steps"]
+        key = "charts/fitness_mean" if a["kind"] == "chase" else "charts/escapee_fitness_mean"
+        assert a[key] == pytest.approx(b[key], abs=RETURN_TOLERANCE)
+        assert a["charts/catches"] == b["charts/catches"] and a["steps"] == b["steps"]
 
 
 def test_batched_parallel_env_rows_are_single_env_episodes():

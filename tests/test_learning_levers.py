@@ -184,7 +184,7 @@ def test_symmetry_term_refuses_a_stateful_chaser(make_env):
 # --- resume stays exact with every option --------------------------------------------------------
 def _rows(run_dir):
     """The log rows without their timings (what must repeat exactly)."""
-    timing = ("seconds", "sps", "cma_seconds", "eval_seconds", "total_seconds")
+    timing = ("seconds", "charts/SPS", "cma_seconds", "eval_seconds", "total_seconds")
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     return [{k: v for k, v in r.items() if k not in timing} for r in rows]
 
@@ -229,3 +229,25 @@ def test_learning_speed_benchmark_runs_end_to_end_and_tabulates(tmp_path):
     again = subprocess.run([sys.executable, str(script), "--from", str(tmp_path / "learning_speed.json"),
                             "--out", str(tmp_path / "again")], capture_output=True, text=True, timeout=120)  # fmt: skip
     assert again.returncode == 0 and "| normed |" in again.stdout
+
+
+def test_learning_speed_budget_in_simulation_steps(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "learning_speed.py"
+    # smoke: 6 candidates x 2 rollouts x 200 steps = 2400 steps per iteration, action_repeat 1
+    args = [sys.executable, str(script), "--preset", "smoke", "--budget-sim-steps", "6000", "--eval-sim-steps", "4000",
+            "--zigzag-episodes", "2", "--sine-episodes", "2", "--workers", "1", "--out", str(tmp_path),
+            "--config", "plain", "--config", "ar2", "action_repeat=2"]  # fmt: skip
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    saved = json.loads((tmp_path / "learning_speed.json").read_text())
+    assert saved["budget_sim_steps"] == 6000 and "6,000 simulation steps per run" in proc.stdout
+    plain, ar2 = saved["results"]
+    # evaluated at the start, after the iteration that passes 4000, and at the end (the one passing 6000)
+    assert [p["iteration"] for p in plain["points"]] == [0, 2, 3]
+    assert [p["steps"] for p in plain["points"]] == [0, 4800, 7200]
+    # at action_repeat 2 an episode of 200 policy steps is 400 simulation steps: half the iterations
+    assert ar2["points"][-1]["steps"] * 2 >= 6000 > (ar2["points"][-1]["steps"] - 2400) * 2

@@ -104,7 +104,7 @@ def test_resume_continues_exactly(tmp_path):
     assert again.train() is True
 
     def rows(d):
-        return [{k: v for k, v in json.loads(line).items() if "seconds" not in k and k != "SPS"}
+        return [{k: v for k, v in json.loads(line).items() if "seconds" not in k and k != "charts/SPS"}
                 for line in (d / "metrics.jsonl").read_text().splitlines()]  # fmt: skip
 
     assert rows(tmp_path / "part") == rows(tmp_path / "whole")

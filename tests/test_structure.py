@@ -133,6 +133,31 @@ def test_eval_run_works_on_every_algorithms_run(tmp_path, capsys, algo):
     assert text.startswith("-- ") and "catch" in text
     run = json.loads((out / "run.json").read_text())
     assert run["algo"] == algo
+    # one run-folder owner: the same metric names for every trainer, in metrics.jsonl and TensorBoard
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert rows and all("charts/SPS" in r and "total_steps" in r for r in rows)
+    evaluated = [r for r in rows if "eval/chaser_return" in r]
+    assert evaluated and all("eval/catch_rate" in r and "eval/fall_rate" in r for r in evaluated)
+    metric_keys = {k for r in rows for k in r if "/" in k}
+    assert all(k.startswith(("charts/", "losses/", "eval/")) for k in metric_keys)
+    assert not {"sps", "SPS", "fitness_mean", "eval_return_mean"} & {k for r in rows for k in r}
+    assert list((out / "tb").glob("events.out.tfevents.*"))
+    assert (out / "metrics.csv").read_text().splitlines()[0].count("charts/SPS") == 1
+
+
+def test_rows_of_older_runs_take_todays_metric_names():
+    from chase_escape_baselines.run_folder import standard_row
+
+    chase = {"kind": "chase", "fitness_mean": 1.0, "sps": 9.0, "eval_return_mean": 2.0, "eval_catch_rate": 50.0}
+    assert standard_row(chase) == {"kind": "chase", "charts/fitness_mean": 1.0, "charts/SPS": 9.0,
+                                   "eval/chaser_return": 2.0, "eval/catch_rate": 50.0}  # fmt: skip
+    escape = {"kind": "escape", "fitness_best": 3.0, "catches": 0.5, "escapee_mean": [1.0]}
+    assert standard_row(escape) == {"kind": "escape", "charts/escapee_fitness_best": 3.0, "charts/catches": 0.5,
+                                    "escapee_mean": [1.0]}  # fmt: skip
+    assert standard_row({"SPS": 5.0, "charts/episodic_return_chaser": 1.0}) == {
+        "charts/SPS": 5.0,
+        "charts/episodic_return_chaser": 1.0,
+    }
 
 
 def test_eval_run_on_a_folder_without_a_run_is_one_clear_error(tmp_path, capsys):
@@ -165,3 +190,27 @@ def test_every_trainer_config_sets_the_env_fields_alike(algo):
         env.close()
     with pytest.raises(ValueError, match="chaser: expected one of"):
         default_config(algo).override(["chaser=hexapod"])
+
+
+def test_checkpoints_pickled_before_the_file_split_still_load():
+    import pickle
+
+    import numpy as np
+
+    from chase_escape_baselines.cmaes_trainer import Adversary, TrainState
+    from chase_escape_baselines.replay_buffer import ReplayBuffer
+
+    state = TrainState(rng=np.random.default_rng(0), chaser_params=np.zeros(3),
+                       ensemble=[Adversary("static", None, 0.5, 0)])  # fmt: skip
+    # protocol 0 names classes as plain text lines, so the old module path can be written in
+    old = pickle.dumps(state, protocol=0).replace(
+        b"chase_escape_baselines.cmaes_trainer", b"chase_escape_baselines.adversarial"
+    )
+    assert b"chase_escape_baselines.adversarial" in old and b"cmaes_trainer" not in old
+    back = pickle.loads(old)
+    assert isinstance(back, TrainState) and back.ensemble[0].name == "static"
+    buf = ReplayBuffer(4, {"state": 2})
+    old = pickle.dumps(buf, protocol=0).replace(
+        b"chase_escape_baselines.replay_buffer", b"chase_escape_baselines.matd3"
+    )
+    assert isinstance(pickle.loads(old), ReplayBuffer)

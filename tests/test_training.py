@@ -12,18 +12,20 @@ import numpy as np
 import pytest
 
 from chase_escape import MLPPolicy, evaluate
-from chase_escape_baselines.adversarial import plan_stages
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.base import RunError
 from chase_escape_baselines.cmaes import CMAES
 from chase_escape_baselines.config import CMAESConfig
 from chase_escape_baselines.presets import preset
+from chase_escape_baselines.stages import plan_stages
 
 
 def _history(run_dir):
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
-    return [(r["kind"], r["generation"], r["iteration"], r["fitness_mean"], r["fitness_std"],
-             r["fitness_best"], r["steps"]) for r in rows]  # fmt: skip
+    role = {"chase": "", "escape": "escapee_"}
+    return [(r["kind"], r["generation"], r["iteration"], r[f"charts/{role[r['kind']]}fitness_mean"],
+             r[f"charts/{role[r['kind']]}fitness_std"], r[f"charts/{role[r['kind']]}fitness_best"], r["steps"])
+            for r in rows]  # fmt: skip
 
 
 def test_cmaes_wrapper_maximises_and_pickles():

@@ -1,0 +1,53 @@
+"""The replay buffer of the actor-critic trainers (MADDPG / MATD3)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from chase_escape.records import AGENTS, CHASER, Transition
+
+
+class ReplayBuffer:
+    """Transitions as float32 arrays: global state, per-agent obs / action / reward, done."""
+
+    def __init__(self, capacity: int, dims: dict[str, int]) -> None:
+        self.capacity, self.size, self.pos = capacity, 0, 0
+        self.data = {k: np.zeros((capacity, d), np.float32) for k, d in dims.items()}
+
+    def add(self, row: dict[str, np.ndarray]) -> None:
+        for k, v in row.items():
+            self.data[k][self.pos] = v
+        self.pos = (self.pos + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def add_transition(self, t: Transition, first: bool) -> None:
+        """Store a ``play`` transition. Its next actions are filled by the following transition
+        (``first=False``); an episode's last one keeps its own actions as the next ones."""
+        if not first and self.size:
+            prev = (self.pos - 1) % self.capacity
+            for a in AGENTS:
+                self.data[f"next_act_{a}"][prev] = t.actions[a]
+        row = {"state": t.state, "next_state": t.next_state, "done": float(t.terminations[CHASER])}
+        for a in AGENTS:
+            row |= {f"obs_{a}": t.obs[a], f"next_obs_{a}": t.next_obs[a], f"act_{a}": t.actions[a],
+                    f"next_act_{a}": t.actions[a], f"rew_{a}": t.rewards[a]}  # fmt: skip
+        self.add(row)
+
+    def sample(self, n: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        idx = rng.integers(self.size, size=n)
+        return {k: torch.from_numpy(v[idx]) for k, v in self.data.items()}
+
+    def __getstate__(self) -> dict[str, Any]:  # only the filled part travels into checkpoints
+        return {"capacity": self.capacity, "size": self.size, "pos": self.pos,
+                "data": {k: v[: self.size].copy() for k, v in self.data.items()}}  # fmt: skip
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.capacity, self.size, self.pos = state["capacity"], state["size"], state["pos"]
+        self.data = {}
+        for k, v in state["data"].items():
+            full = np.zeros((self.capacity, v.shape[1]), np.float32)
+            full[: len(v)] = v
+            self.data[k] = full
