@@ -35,6 +35,7 @@ from chase_escape.evaluation import NamedEscapee, evaluation_tasks
 from chase_escape.executors import EpisodeTask, make_executor
 from chase_escape.metrics import summarize
 from chase_escape.policies import GaitPolicy, MLPPolicy, RunningMeanStd
+from chase_escape.records import EpisodeSpec
 from chase_escape.robots import DotBot, chaser_dims
 from chase_escape.world import SIM_TIMESTEP
 
@@ -215,7 +216,7 @@ class CMAESTrainer:
         candidates = s.chaser_cma.ask()
         ask_seconds = time.perf_counter() - t_cma
         specs = [self._spec(a) for a in opponents]
-        tasks = [EpisodeTask(env_kw, self.chaser_policy(x), specs[a], seed, None, c.symmetry_weight,
+        tasks = [EpisodeTask(env_kw, EpisodeSpec(self.chaser_policy(x), specs[a], seed, None, c.symmetry_weight),
                              obs_stats=c.obs_norm, batched=c.batched)
                  for x in candidates for seed, a in pairs]  # fmt: skip
         t_eval = time.perf_counter()
@@ -266,7 +267,8 @@ class CMAESTrainer:
                 spec = NamedEscapee(f"gen{stage.generation}_escapee{k}",
                                     MLPEscapee(self.escapee_policy(x, d_min, stage.generation)))  # fmt: skip
                 tasks += [
-                    EpisodeTask(env_kw, chaser, spec, seed, {"d_min": d_min}, batched=c.batched) for seed in seeds
+                    EpisodeTask(env_kw, EpisodeSpec(chaser, spec, seed, {"d_min": d_min}), batched=c.batched)
+                    for seed in seeds
                 ]
         episodes = self.executor.map(tasks)
         returns = np.array([e.returns["escapee_0"] for e in episodes])

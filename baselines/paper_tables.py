@@ -269,10 +269,13 @@ def plot_sine_trajectories(chasers: Sequence[ChaserEntry], seeds: Sequence[int],
     import matplotlib.pyplot as plt
 
     from chase_escape.executors import EpisodeTask
+    from chase_escape.records import EpisodeSpec
 
     robot = table_robot(chasers, robot)
     tasks = [
-        EpisodeTask(c.env_kwargs("sine", robot), c.spec, None, int(s), record=True) for s in seeds for c in chasers
+        EpisodeTask(c.env_kwargs("sine", robot), EpisodeSpec(c.spec, None, int(s)), record=True)
+        for s in seeds
+        for c in chasers
     ]
     episodes = _executor(executor).map(tasks)
     fig, axes = plt.subplots(1, len(seeds), figsize=(4.2 * len(seeds), 3.6), squeeze=False)

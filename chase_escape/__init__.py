@@ -19,7 +19,7 @@ __version__ = "0.1.0"
 # The public names load their modules on first use (PEP 562), so that importing a pure module such
 # as ``chase_escape.rewards`` or ``chase_escape.metrics`` loads no simulator, PettingZoo or Gymnasium.
 _LAZY = {
-    "CHASER": "records", "ESCAPEE": "records", "Episode": "records", "Transition": "records",
+    "CHASER": "records", "ESCAPEE": "records", "Episode": "records", "EpisodeSpec": "records", "Transition": "records",
     "ChaseEscapeEnv": "env",
     "Policy": "actors", "FunctionPolicy": "actors", "make_chaser": "actors", "register_chaser": "actors",
     "unregister_chaser": "actors", "list_chasers": "actors",
@@ -103,6 +103,7 @@ __all__ = [
     "Cone",
     "DotBotConfig",
     "Episode",
+    "EpisodeSpec",
     "EscapeeEnv",
     "EscapeePolicy",
     "FunctionPolicy",

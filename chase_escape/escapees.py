@@ -35,6 +35,7 @@ import numpy as np
 
 from .geometry import wrap_angle
 from .policies import MLPPolicy
+from .records import ESCAPEE_TIMEOUT  # noqa: F401 - re-exported: its home before EpisodeSpec
 from .registry import Registry
 from .robots import DotBotConfig
 
@@ -198,9 +199,6 @@ class NamedEscapee:
     def act(self, observation: np.ndarray, info: dict[str, Any]) -> Any:
         return self.policy.act(observation, info)
 
-
-#: Seconds an escapee's ``act`` may take before the episode is stopped with an error naming it.
-ESCAPEE_TIMEOUT = 10.0
 
 #: The package's own escapees: always these names (a plugin cannot shadow them), never timed.
 BUILTIN_ESCAPEES: dict[str, Callable[..., Any]] = {

@@ -18,7 +18,7 @@ from .actors import make_chaser
 from .escapees import NamedEscapee, make_escapee
 from .executors import EpisodeTask, SerialExecutor
 from .metrics import format_summary, summarize
-from .rollout import ESCAPEE_TIMEOUT, Episode
+from .records import ESCAPEE_TIMEOUT, Episode, EpisodeSpec
 
 
 def resolve_escapee(spec: Any) -> NamedEscapee:
@@ -64,8 +64,8 @@ def evaluation_tasks(
     for i in range(episodes):
         s = seed + i
         pick = 0 if len(pool) == 1 else int(np.random.default_rng([s, 2]).integers(len(pool)))
-        tasks.append(EpisodeTask(dict(env_kwargs), chaser, pool[pick], s, options, symmetry_weight,
-                                 escapee_timeout=escapee_timeout, batched=batched))  # fmt: skip
+        episode = EpisodeSpec(chaser, pool[pick], s, options, symmetry_weight, escapee_timeout)
+        tasks.append(EpisodeTask(dict(env_kwargs), episode, batched=batched))
     return tasks
 
 

@@ -42,22 +42,18 @@ from pathlib import Path
 from typing import Any, Callable, Protocol
 
 from .env import ChaseEscapeEnv
-from .rollout import ESCAPEE_TIMEOUT, Episode, rollout
+from .records import Episode, EpisodeSpec
+from .rollout import rollout
 
 
 @dataclass(frozen=True)
 class EpisodeTask:
-    """One episode to run: ``rollout(env(**env_kwargs), chaser, escapee, seed, options, ...)``."""
+    """One episode to run: ``rollout(env(**env_kwargs), episode, record=..., obs_stats=...)``."""
 
     env_kwargs: dict[str, Any]
-    chaser: Any
-    escapee: Any
-    seed: int
-    options: dict[str, Any] | None = None
-    symmetry_weight: float = 0.0
+    episode: EpisodeSpec
     record: bool = False
     obs_stats: bool = False
-    escapee_timeout: float | None = ESCAPEE_TIMEOUT
     #: run with the other batchable tasks of its chunk in one array-stepped game (kinematic chasers
     #: only; see :mod:`chase_escape.batched`); ``False`` forces the single-env loop
     batched: bool = True
@@ -67,11 +63,12 @@ class EpisodeTask:
         this task runs on its own."""
         from .batched import is_batchable
 
+        e = self.episode
         if not self.batched or self.record or not is_batchable(self.env_kwargs):
             return None
-        if self.options and set(self.options) - {"d_min"}:
+        if e.options and set(e.options) - {"d_min"}:
             return None
-        return repr((sorted(self.env_kwargs.items()), self.symmetry_weight, self.obs_stats, self.escapee_timeout))
+        return repr((sorted(self.env_kwargs.items()), e.symmetry_weight, self.obs_stats, e.escapee_timeout))
 
 
 _ENV_CACHE: OrderedDict[str, Any] = OrderedDict()
@@ -94,8 +91,7 @@ def _cached_env(env_kwargs: dict[str, Any]) -> ChaseEscapeEnv:
 def run_task(task: EpisodeTask) -> Episode:
     """Run one task on this process's cached env."""
     env = _cached_env(task.env_kwargs)
-    return rollout(env, task.chaser, task.escapee, task.seed, task.options, task.symmetry_weight, task.record,
-                   obs_stats=task.obs_stats, escapee_timeout=task.escapee_timeout)  # fmt: skip
+    return rollout(env, task.episode, record=task.record, obs_stats=task.obs_stats)
 
 
 def run_tasks(tasks: list[EpisodeTask]) -> list[Episode]:
@@ -112,10 +108,10 @@ def run_tasks(tasks: list[EpisodeTask]) -> list[Episode]:
             batches.setdefault(key, []).append(i)
     for rows in batches.values():
         batch = [tasks[i] for i in rows]
-        first = batch[0]
-        episodes = rollout_batch(first.env_kwargs, [t.chaser for t in batch], [t.escapee for t in batch],
-                                 [t.seed for t in batch], [t.options for t in batch], first.symmetry_weight,
-                                 first.obs_stats, first.escapee_timeout)  # fmt: skip
+        first, specs = batch[0], [t.episode for t in batch]
+        episodes = rollout_batch(first.env_kwargs, [e.chaser for e in specs], [e.escapee for e in specs],
+                                 [e.seed for e in specs], [e.options for e in specs], specs[0].symmetry_weight,
+                                 first.obs_stats, specs[0].escapee_timeout)  # fmt: skip
         for i, episode in zip(rows, episodes):
             out[i] = episode
     return out  # type: ignore[return-value]

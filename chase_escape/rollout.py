@@ -23,11 +23,11 @@ import numpy as np
 
 from .actors import Actor, escapee_name
 from .env import ChaseEscapeEnv
-from .escapees import ESCAPEE_TIMEOUT
-from .records import CHASER, ESCAPEE, Episode, Transition
+from .records import CHASER, ESCAPEE, ESCAPEE_TIMEOUT, Episode, EpisodeSpec, Transition
 from .world import SIM_TIMESTEP
 
-__all__ = ["ESCAPEE_TIMEOUT", "Actor", "escapee_name", "escapee_rng", "play", "rollout", "symmetry_penalty"]
+__all__ = ["ESCAPEE_TIMEOUT", "Actor", "EpisodeSpec", "escapee_name", "escapee_rng", "play", "rollout",
+           "symmetry_penalty"]  # fmt: skip
 
 
 def escapee_rng(seed: int | None) -> np.random.Generator:
@@ -44,7 +44,14 @@ def play(
     symmetry_weight: float = 0.0,
     with_state: bool = False,
 ) -> Iterator[Transition]:
-    """Yield the transitions of one episode; the chaser's reward includes the symmetry term."""
+    """Yield the transitions of one episode; the chaser's reward includes the symmetry term.
+    ``chaser`` may be an :class:`EpisodeSpec` holding the episode (then pass nothing else of it)."""
+    if isinstance(chaser, EpisodeSpec):
+        spec = _only_spec(chaser, escapee, seed, options, symmetry_weight)
+        chaser, escapee, seed, options, symmetry_weight = (spec.chaser, spec.escapee, spec.seed, spec.options,
+                                                           spec.symmetry_weight)  # fmt: skip
+        if not isinstance(escapee, Actor):
+            escapee = Actor("escapee", escapee, env.escapee.config, spec.escapee_timeout)
     actor = chaser if isinstance(chaser, Actor) else Actor("chaser", chaser)
     _check_chaser_fits(actor, env, symmetry_weight)
     e_actor = escapee if isinstance(escapee, Actor) else Actor("escapee", escapee, env.escapee.config)
@@ -63,6 +70,13 @@ def play(
         next_state = env.state() if with_state else None
         yield Transition(obs, actions, rewards, next_obs, terms, truncs, infos, state, next_state)
         obs, state = next_obs, next_state
+
+
+def _only_spec(spec: EpisodeSpec, *others: Any) -> EpisodeSpec:
+    if any(o not in (None, 0.0) for o in others):
+        raise TypeError("an EpisodeSpec holds the whole episode: pass its escapee, seed, options and symmetry "
+                        "weight in the spec, not beside it")  # fmt: skip
+    return spec
 
 
 def _check_chaser_fits(actor: Actor, env: ChaseEscapeEnv, symmetry_weight: float) -> None:
@@ -111,7 +125,12 @@ def rollout(
 ) -> Episode:
     """Run one episode and summarise it; ``on_step`` sees every transition, ``record`` keeps poses,
     ``obs_stats`` sums the chaser's observations (for ARS-style normalisation), ``escapee_timeout``
-    bounds each ``act`` of a user's escapee (see :class:`chase_escape.actors.Actor`)."""
+    bounds each ``act`` of a user's escapee (see :class:`chase_escape.actors.Actor`). ``chaser``
+    may be an :class:`EpisodeSpec`: ``rollout(env, EpisodeSpec(policy, "flee", seed=3))``."""
+    if isinstance(chaser, EpisodeSpec):
+        spec = _only_spec(chaser, escapee, seed, options, symmetry_weight)
+        chaser, escapee, seed, options, symmetry_weight, escapee_timeout = (
+            spec.chaser, spec.escapee, spec.seed, spec.options, spec.symmetry_weight, spec.escapee_timeout)  # fmt: skip
     returns = {CHASER: 0.0, ESCAPEE: 0.0}
     n = catches = 0
     first_catch = fall = None

@@ -12,6 +12,7 @@ from chase_escape.batched_rollout import rollout_batch
 from chase_escape.env import ChaseEscapeEnv
 from chase_escape.escapees import MLPEscapee, NamedEscapee
 from chase_escape.executors import EpisodeTask, run_tasks
+from chase_escape.records import EpisodeSpec
 from chase_escape.scenarios import SCENARIOS
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.presets import preset
@@ -92,10 +93,12 @@ def test_the_executors_batch_kinematic_tasks_and_give_the_single_env_episodes():
     rng = np.random.default_rng(2)
     kw = {"chaser": "unicycle", "scenario": "learned", "max_steps": 300}
     chasers, escapees = _mixed_population(8, rng)
-    batched = [EpisodeTask(kw, c, e, 100 + i, None, 0.0) for i, (c, e) in enumerate(zip(chasers, escapees))]
-    laikago = EpisodeTask({"chaser": "laikago", "scenario": "cone", "max_steps": 20}, MLPPolicy(27, 12), None, 5)
+    batched = [EpisodeTask(kw, EpisodeSpec(c, e, 100 + i)) for i, (c, e) in enumerate(zip(chasers, escapees))]
+    laikago = EpisodeTask(
+        {"chaser": "laikago", "scenario": "cone", "max_steps": 20}, EpisodeSpec(MLPPolicy(27, 12), None, 5)
+    )
     plain = [
-        EpisodeTask(kw, c, e, 100 + i, None, 0.0, batched=False) for i, (c, e) in enumerate(zip(chasers, escapees))
+        EpisodeTask(kw, EpisodeSpec(c, e, 100 + i), batched=False) for i, (c, e) in enumerate(zip(chasers, escapees))
     ]
     assert all(t.batch_key() is not None for t in batched) and laikago.batch_key() is None
     assert all(t.batch_key() is None for t in plain)

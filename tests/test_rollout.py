@@ -97,3 +97,17 @@ def test_sine_evaluation_matches_table_ii_metrics():
     ev = chase_escape.evaluate({"chaser": "unicycle", "scenario": "sine"}, "pursuit", episodes=4)
     assert ev.summary["catch_rate"] + ev.summary["fall_rate"] + ev.summary["escape_rate"] == 100.0
     assert all(e.outcome in ("catch", "escape") for e in ev.episodes)
+
+
+def test_an_episode_spec_is_the_same_episode_as_its_fields():
+    from chase_escape import EpisodeSpec
+
+    env = chase_escape.parallel_env(chaser="unicycle", scenario="learned", max_steps=150)
+    spec = EpisodeSpec("pursuit", "flee", seed=7, options={"d_min": 0.7})
+    a = rollout(env, spec)
+    b = rollout(env, "pursuit", "flee", seed=7, options={"d_min": 0.7})
+    assert (a.returns, a.catches, a.length, a.escapee) == (b.returns, b.catches, b.length, "flee")
+    steps = [t.rewards["chaser_0"] for t in chase_escape.play(env, spec)]
+    assert sum(steps) == pytest.approx(a.returns["chaser_0"], abs=1e-12) and len(steps) == a.length
+    with pytest.raises(TypeError, match="EpisodeSpec holds the whole episode"):
+        rollout(env, spec, "static")
