@@ -47,16 +47,19 @@ class Policy(Protocol):
 
 
 class FunctionPolicy:
-    """A stateless callable ``obs -> normalised action`` under the contract."""
+    """A callable ``obs -> normalised action`` under the contract; a callable object with its own
+    ``reset(rng)`` (the pre-contract form of a stateful chaser) keeps it, and counts as stateful."""
 
     action_units = "normalised"
-    stateful = False
 
     def __init__(self, fn: Callable[[np.ndarray], Any], name: str | None = None) -> None:
         self.fn, self.name = fn, name or getattr(fn, "__name__", repr(fn))
+        self._reset = getattr(fn, "reset", None) if callable(getattr(fn, "reset", None)) else None
+        self.stateful = self._reset is not None
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
-        pass
+        if self._reset is not None:
+            self._reset(rng)
 
     def act(self, observation: np.ndarray, info: dict[str, Any] | None = None) -> np.ndarray:
         return self.fn(observation)

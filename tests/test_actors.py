@@ -166,3 +166,27 @@ def test_the_escapee_view_restarts_a_stateful_chaser_every_episode():
 def test_no_escapee_is_the_static_one_by_name():
     env = chase_escape.parallel_env(chaser="unicycle", scenario="cone", max_steps=5)
     assert rollout(env, "pursuit", None, seed=0).escapee == "static"
+
+
+class CallableWithReset:
+    """A pre-contract stateful chaser: a callable with reset(rng) and no act."""
+
+    def __init__(self):
+        self.steps, self.resets = 0, 0
+
+    def reset(self, rng):
+        self.steps, self.resets = 0, self.resets + 1
+
+    def __call__(self, obs):
+        self.steps += 1
+        return np.array([1.0, 0.0])
+
+
+def test_a_callable_chaser_with_reset_is_still_reset_every_episode_and_stateful():
+    env = chase_escape.parallel_env(chaser="unicycle", scenario="cone", max_steps=7)
+    chaser = CallableWithReset()
+    for _ in range(2):
+        rollout(env, chaser, seed=0)
+    assert (chaser.resets, chaser.steps) == (2, 7)
+    with pytest.raises(ValueError, match="episode state"):
+        rollout(env, chaser, seed=0, symmetry_weight=0.001)
