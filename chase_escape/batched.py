@@ -154,9 +154,11 @@ class BatchedGame:
         ``end_reason`` and ``active``."""
         a = np.asarray(chaser_actions, dtype=np.float64)
         act = self.active.copy()  # the episodes this step advances (self.active changes below)
+        everyone = bool(act.all())  # the common case: no np.where needed to freeze finished rows
         c = self.chaser_config
-        v_cmd = np.where(act, c.max_speed * 0.5 * (a[:, 0] + 1.0), self.v)
-        omega_cmd = np.where(act, c.max_turn_rate * a[:, 1], self.omega)
+        v_cmd, omega_cmd = c.max_speed * 0.5 * (a[:, 0] + 1.0), c.max_turn_rate * a[:, 1]
+        if not everyone:
+            v_cmd, omega_cmd = np.where(act, v_cmd, self.v), np.where(act, omega_cmd, self.omega)
         v, omega, fallen = (self.v, self.omega, self.fallen) if self.agile else (v_cmd, omega_cmd, self.fallen)
         acts = self.scenario.escapee_acts
         if acts:
@@ -176,7 +178,10 @@ class BatchedGame:
                 ex, ey, eyaw = ex + ev * np.cos(eyaw) * dt, ey + ev * np.sin(eyaw) * dt, _wrap(eyaw + ew * dt)
             elif isinstance(self.scenario, Sine):
                 ex, ey, eyaw = self._sine_move(dt, act)
-        keep = lambda new, old: np.where(act, new, old)  # noqa: E731 - finished episodes keep their state
+
+        def keep(new: np.ndarray, old: np.ndarray) -> np.ndarray:  # finished episodes keep their state
+            return new if everyone else np.where(act, new, old)
+
         self.cx, self.cy, self.cyaw = keep(cx, self.cx), keep(cy, self.cy), keep(cyaw, self.cyaw)
         self.ex, self.ey, self.eyaw = keep(ex, self.ex), keep(ey, self.ey), keep(eyaw, self.eyaw)
         self.v, self.omega = v, omega
@@ -184,49 +189,60 @@ class BatchedGame:
         fell = fallen & act
         first_fall = fell & ~self.fallen
         self.fallen = fallen
-        self.fall_step = np.where(first_fall, self.steps, self.fall_step)
+        if self.agile:
+            self.fall_step = np.where(first_fall, self.steps, self.fall_step)
 
         d = np.hypot(self.ex - self.cx, self.ey - self.cy)
         heading_error = self._heading_error()
-        caught = (d <= self.d_min) & act
+        caught = d <= self.d_min
+        if not everyone:
+            caught &= act
         progress = np.exp(-np.abs(heading_error)) * (self.d_prev - d)
         catch = np.where(caught, self.catch_bonus, 0.0)
         pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
         fall_cost = self.fall_penalty
         if self.fall_time_penalty and self.mode == "chase":  # the time this fall cuts short
             fall_cost = fall_cost + self.fall_time_penalty * (self.max_steps - self.steps) * self.dt
-        r_chaser = progress + catch + pose + np.where(first_fall, -fall_cost, 0.0)
+        r_chaser = progress + catch + pose
+        if self.agile:
+            r_chaser = r_chaser + np.where(first_fall, -fall_cost, 0.0)
         r_escapee = d - self.d_prev
         d_next = d.copy()
-        escaped = np.zeros(self.n, dtype=bool)
-        reasons: list[str | None] = [None] * self.n
-        if self.mode == "chase":
+        ended: dict[int, str] = {}  # row -> why it ended this step (the first reason wins)
+        if self.agile and self.mode == "chase":
             for i in np.flatnonzero(fell):
-                reasons[i] = "chaser fell"
-        for i in np.flatnonzero(caught):  # rare: per-episode placement draws
-            self.catches[i] += 1
-            if self.scenario.end_on_catch:
-                reasons[i] = reasons[i] or "escapee caught"
-            else:
-                x, y, yaw = self.plans[i].place(Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])))
-                self.ex[i], self.ey[i], self.eyaw[i] = x, y, yaw
-                d_next[i] = math.hypot(x - self.cx[i], y - self.cy[i])
+                ended[int(i)] = "chaser fell"
+        caught_rows = np.flatnonzero(caught)
+        if len(caught_rows):  # rare: per-episode placement draws
+            for i in caught_rows:
+                self.catches[i] += 1
+                if self.scenario.end_on_catch:
+                    ended.setdefault(int(i), "escapee caught")
+                else:
+                    x, y, yaw = self.plans[i].place(Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])))
+                    self.ex[i], self.ey[i], self.eyaw[i] = x, y, yaw
+                    d_next[i] = math.hypot(x - self.cx[i], y - self.cy[i])
         limit = self.scenario.escape_distance
         if limit is not None:
             escaped = (d > limit) & act
             for i in np.flatnonzero(escaped):
-                reasons[i] = reasons[i] or "escapee escaped"
-        for i in np.flatnonzero(act & (self.steps >= self.max_steps)):
-            if reasons[i] is None:
-                reasons[i] = "time limit"
-                escaped[i] = escaped[i] or self.scenario.end_on_catch
+                ended.setdefault(int(i), "escapee escaped")
+        else:
+            escaped = np.zeros(self.n, dtype=bool)
+        timed_out = self.steps >= self.max_steps
+        if timed_out.any():
+            for i in np.flatnonzero(act & timed_out):
+                if int(i) not in ended:
+                    ended[int(i)] = "time limit"
+                    escaped[i] = escaped[i] or self.scenario.end_on_catch
         self.d_prev = keep(d_next, self.d_prev)
         self.distance, self.heading_error = keep(d, self.distance), keep(heading_error, self.heading_error)
         self.caught, self.escaped = keep(caught, self.caught), keep(escaped, self.escaped)
-        for i, reason in enumerate(reasons):
-            if reason is not None:
-                self.end_reason[i] = reason
-                self.active[i] = False
+        for i, reason in ended.items():
+            self.end_reason[i] = reason
+            self.active[i] = False
+        if everyone:
+            return {CHASER: r_chaser, ESCAPEE: r_escapee}
         return {CHASER: np.where(act, r_chaser, 0.0), ESCAPEE: np.where(act, r_escapee, 0.0)}
 
     # --- views -------------------------------------------------------------------------------------
@@ -235,15 +251,18 @@ class BatchedGame:
         half = 0.5 * self.cyaw
         z, w = np.sin(half), np.cos(half)  # the chaser's yaw quaternion (0, 0, z, w)
         dx, dy, dz = self.ex - self.cx, self.ey - self.cy, self.escapee_config.height - self.chaser_config.height
-        # geometry.world_to_body with x = y = 0, term for term
-        r00, r10, r20 = 1 - 2 * (0.0 * 0.0 + z * z), 2 * (0.0 * 0.0 + w * z), 2 * (0.0 * z - w * 0.0)
-        r01, r11, r21 = 2 * (0.0 * 0.0 - w * z), 1 - 2 * (0.0 * 0.0 + z * z), 2 * (0.0 * z + w * 0.0)
-        r02, r12, r22 = 2 * (0.0 * z + w * 0.0), 2 * (0.0 * z - w * 0.0), 1 - 2 * (0.0 * 0.0 + 0.0 * 0.0)
-        chaser = np.stack((self.v, self.omega, r00 * dx + r10 * dy + r20 * dz, r01 * dx + r11 * dy + r21 * dz,
-                           r02 * dx + r12 * dy + r22 * dz), axis=1).astype(np.float32)  # fmt: skip
+        # geometry.world_to_body with x = y = 0: its rotation's rows, the exactly-zero terms left out
+        zz, wz = z * z, w * z
+        r00 = 1 - 2 * zz
+        chaser = np.empty((self.n, 5), dtype=np.float32)
+        chaser[:, 0], chaser[:, 1] = self.v, self.omega
+        chaser[:, 2] = r00 * dx + 2 * wz * dy
+        chaser[:, 3] = 2 * -wz * dx + r00 * dy
+        chaser[:, 4] = dz
         c, s = np.cos(self.eyaw), np.sin(self.eyaw)
         qx, qy = self.cx - self.ex, self.cy - self.ey
-        escapee = np.stack((c * qx + s * qy, -s * qx + c * qy, _wrap(self.cyaw - self.eyaw)), axis=1).astype(np.float32)
+        escapee = np.empty((self.n, 3), dtype=np.float32)
+        escapee[:, 0], escapee[:, 1], escapee[:, 2] = c * qx + s * qy, -s * qx + c * qy, _wrap(self.cyaw - self.eyaw)
         return {CHASER: chaser, ESCAPEE: escapee}
 
     def info(self, i: int) -> dict[str, Any]:

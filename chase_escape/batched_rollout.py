@@ -2,11 +2,13 @@
 
 :func:`rollout_batch` is :func:`chase_escape.rollout.rollout` for N (chaser, escapee, seed) at once
 over one :class:`chase_escape.batched.BatchedGame`: ``MLPPolicy`` chasers and learned escapees are
-evaluated as one batched forward (a different weight set per row, stacked; numpy's batched matrix
-product gives each row the single policy's bits), the scripted ``pursuit`` chaser and still
-escapees as array expressions, and any other policy (a user's callable, ``flee``, ``random``...) is
-called episode by episode with the single env's arguments. The executors call it for every chunk
-of tasks on a kinematic chaser (:attr:`chase_escape.executors.EpisodeTask.batched`).
+evaluated as one batched forward (a weight set per distinct policy, stacked; with every row's
+weights distinct numpy's batched matrix product gives each row the single policy's bits, rows
+sharing weights are one matrix-matrix product that may round the last bit differently), the
+scripted ``pursuit`` chaser and still escapees as array expressions, and any other policy (a
+user's callable, ``flee``, ``random``...) is called episode by episode with the single env's
+arguments. The executors call it for every chunk of tasks on a kinematic chaser
+(:attr:`chase_escape.executors.EpisodeTask.batched`).
 """
 
 from __future__ import annotations
@@ -21,38 +23,82 @@ from .batched import BatchedGame, _check_batch_actions
 from .escapees import ESCAPEE_TIMEOUT
 from .records import CHASER, ESCAPEE, Episode
 
-#: Episodes per batch: the stacked policy weights of 64 episodes (2 MB per 64 x 64 layer) stay in
-#: cache; one batch of 256 or 1024 episodes ran 1.3x and 1.6x slower per episode
-#: (benchmarks/batched_game.py, docs/benchmarks.md), so longer chunks run as batches of 64.
-MAX_BATCH = 64
+#: Distinct MLP weight sets (chasers' and escapees' together) per batch. Every step reads each set
+#: once, so a batch trades the per-step game overhead (shared by more episodes in a bigger batch)
+#: against weights falling out of cache: with every episode's weights distinct (2x64 networks,
+#: 36 KB each), caps of 128 / 256 / 384 / 512 sets ran 3.8-4.9 / 3.5-3.8 / 3.6-3.9 / 5.1 us per
+#: episode step on one core (2-core EPYC, 1 MB L2 per core, 32 MB L3; benchmarks/batched_game.py).
+#: Episodes sharing weights (a candidate's rollouts, an ensemble's escapees) count once: a CMA-ES
+#: population of 256 episodes is one batch (2.4-2.9 us per episode step).
+MAX_WEIGHT_SETS = 256
+#: Episodes per batch at most, whatever they play
+MAX_BATCH = 1024
 
 
 class _StackedMLP:
-    """Per-episode ``MLPPolicy`` s of one architecture as stacked weights: one batched forward."""
+    """Per-episode ``MLPPolicy`` s of one architecture as stacked weights: one batched forward.
+
+    Episodes that play the same weights (a CMA-ES candidate's rollouts, the ensemble's escapees
+    that every candidate meets, the one chaser of an escape iteration) share one weight set: the
+    rows of each distinct policy are laid out side by side (padded to the largest group) against
+    one copy of its weights, broadcast, so a step reads each distinct set once. Every row is still
+    its own matrix-vector product, bit for bit the single policy's: a row's action never depends
+    on which other episodes share its batch (a matrix-matrix product per group would be faster,
+    but its rounding depends on the group's size, so results would change with the executor's
+    chunking).
+    """
 
     def __init__(self, policies: Sequence[Any]) -> None:
         first = policies[0]
-        self.output = first.output
-        self.layers = [(np.stack([p.layers[k][0] for p in policies]), np.stack([p.layers[k][1] for p in policies]))
-                       for k in range(len(first.layers))]  # fmt: skip
-        normed = [p.obs_mean is not None for p in policies]
+        self.output, self.obs_dim = first.output, first.obs_dim
+        index: dict[tuple, int] = {}
+        distinct, group = [], np.empty(len(policies), dtype=np.int64)
+        for i, p in enumerate(policies):
+            key = _weights_key(p)
+            if key not in index:
+                index[key] = len(distinct)
+                distinct.append(p)
+            group[i] = index[key]
+        self.groups, self.width = len(distinct), int(np.bincount(group).max())
+        if self.groups * self.width > 2 * len(policies):  # very uneven groups: padding would cost more
+            distinct, group = list(policies), np.arange(len(policies))
+            self.groups, self.width = len(policies), 1
+        # row i of the batch sits at slot (group[i], its rank within the group) of a (groups, width) grid
+        rank = np.zeros(len(policies), dtype=np.int64)
+        seen = np.zeros(self.groups, dtype=np.int64)
+        for i, g in enumerate(group):
+            rank[i], seen[g] = seen[g], seen[g] + 1
+        self.slot = group * self.width + rank
+        # rows (groups, width, 1, in) against weights (groups, 1, in, out): one matrix-vector product
+        # per row with the group's weights broadcast (no width axis when every row is alone)
+        lead = (slice(None), None) if self.width > 1 else (slice(None),)
+        self.shape = (self.groups, self.width, 1, self.obs_dim) if self.width > 1 else (self.groups, 1, self.obs_dim)
+        self.layers = [
+            (
+                np.stack([p.layers[k][0] for p in distinct])[lead],
+                np.stack([p.layers[k][1] for p in distinct])[lead][..., None, :],
+            )
+            for k in range(len(first.layers))
+        ]
+        normed = [p.obs_mean is not None for p in distinct]
         self.mean = self.std = None
         if any(normed):
-            dim = first.obs_dim
-            self.mean = np.stack([p.obs_mean if p.obs_mean is not None else np.zeros(dim) for p in policies])
-            self.std = np.stack([p.obs_std if p.obs_std is not None else np.ones(dim) for p in policies])
-            self.normed = np.array(normed)
+            zeros, ones = np.zeros(self.obs_dim), np.ones(self.obs_dim)
+            self.mean = np.stack([zeros if p.obs_mean is None else p.obs_mean for p in distinct])[lead][..., None, :]
+            self.std = np.stack([ones if p.obs_std is None else p.obs_std for p in distinct])[lead][..., None, :]
+            self.normed = np.array(normed)[lead][..., None, None]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Actions ``(n, act_dim)`` for observations ``(n, obs_dim)``, row ``i`` by policy ``i``."""
-        x = np.asarray(obs, dtype=np.float64)
+        x = np.zeros((self.groups * self.width, self.obs_dim))
+        x[self.slot] = obs
+        x = x.reshape(self.shape)
         if self.mean is not None:
-            x = np.where(self.normed[:, None], (x - self.mean) / self.std, x)
-        x = x[:, None, :]
+            x = np.where(self.normed, (x - self.mean) / self.std, x)
         for w, b in self.layers[:-1]:
-            x = np.tanh(x @ w + b[:, None, :])
+            x = np.tanh(x @ w + b)
         w, b = self.layers[-1]
-        x = (x @ w + b[:, None, :])[:, 0, :]
+        x = (x @ w + b).reshape(self.groups * self.width, -1)[self.slot]
         return np.tanh(x) if self.output == "tanh" else np.clip(x, -1.0, 1.0)
 
 
@@ -116,24 +162,56 @@ def rollout_batch(
     obs_stats: bool = False,
     escapee_timeout: float | None = ESCAPEE_TIMEOUT,
     max_batch: int | None = MAX_BATCH,
+    max_weight_sets: int | None = MAX_WEIGHT_SETS,
 ) -> list[Episode]:
     """Episode ``i``: ``rollout(env(**env_kwargs), chasers[i], escapees[i], seeds[i], options[i], ...)``,
     all stepped together in one :class:`BatchedGame` (see the module docstring for what is equal),
-    or in consecutive batches of at most ``max_batch`` episodes (``None``: one batch)."""
+    or in consecutive batches of at most ``max_batch`` episodes and ``max_weight_sets`` distinct
+    MLP weight sets (``None`` for both: one batch)."""
     n = len(seeds)
-    if max_batch is not None and n > max_batch:
-        if not (len(chasers) == len(escapees) == n):
-            raise ValueError(f"rollout_batch: expected as many chasers, escapees and seeds, got {len(chasers)}, "
-                             f"{len(escapees)}, {n}")  # fmt: skip
-        opts = list(options) if options is not None else [None] * n
-        out: list[Episode] = []
-        for k in range(0, n, max_batch):
-            part = slice(k, k + max_batch)
-            out += rollout_batch(env_kwargs, chasers[part], escapees[part], seeds[part], opts[part], symmetry_weight,
-                                 obs_stats, escapee_timeout, None)  # fmt: skip
-        return out
-    return _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats,
-                              escapee_timeout)  # fmt: skip
+    if not (len(chasers) == len(escapees) == n):
+        raise ValueError(f"rollout_batch: expected as many chasers, escapees and seeds, got {len(chasers)}, "
+                         f"{len(escapees)}, {n}")  # fmt: skip
+    opts = list(options) if options is not None else [None] * n
+    out: list[Episode] = []
+    for part in _batches(chasers, escapees, max_batch, max_weight_sets):
+        out += _rollout_one_batch(env_kwargs, chasers[part], escapees[part], seeds[part], opts[part], symmetry_weight,
+                                  obs_stats, escapee_timeout)  # fmt: skip
+    return out
+
+
+def _weights_key(spec: Any) -> tuple | None:
+    """What identifies an MLP's weights (equal weights in separate objects count once); ``None``
+    for anything that is not a batched MLP."""
+    from .escapees import MLPEscapee, NamedEscapee
+
+    policy = spec.policy if isinstance(spec, NamedEscapee) else spec
+    policy = policy.policy if isinstance(policy, MLPEscapee) else policy
+    if _mlp_key(policy) is None:
+        return None
+    normaliser = None if policy.obs_mean is None else (policy.obs_mean.tobytes(), policy.obs_std.tobytes())
+    return (_mlp_key(policy), policy.get_params().tobytes(), normaliser)
+
+
+def _batches(chasers: Sequence[Any], escapees: Sequence[Any], max_batch: int | None,
+             max_weight_sets: int | None) -> list[slice]:  # fmt: skip
+    """Consecutive slices of the episodes within both limits (each at least one episode)."""
+    n = len(chasers)
+    if max_batch is None and max_weight_sets is None:
+        return [slice(0, n)]
+    parts, start, seen = [], 0, set()
+    for i in range(n):
+        keys = {k for k in (_weights_key(chasers[i]), _weights_key(escapees[i])) if k is not None} - seen
+        full = (max_batch is not None and i - start >= max_batch) or (
+            max_weight_sets is not None and len(seen) + len(keys) > max_weight_sets
+        )
+        if full and i > start:
+            parts.append(slice(start, i))
+            start, seen = i, set()
+            keys = {k for k in (_weights_key(chasers[i]), _weights_key(escapees[i])) if k is not None}
+        seen |= keys
+    parts.append(slice(start, n))
+    return parts
 
 
 def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
@@ -202,15 +280,23 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
     obs_sum = np.zeros((n, 5)) if obs_stats else None
     obs_sq = np.zeros((n, 5)) if obs_stats else None
     kinematic = game.chaser_config  # unicycle or agile: the same command map
+    # batched MLPs and built-ins give finite actions in [-1, 1]: the env's action check only matters
+    # (and only runs) when some policy is called one episode at a time
+    check_c, check_e = bool(chaser_policy.fallback), bool(escapee_policy.fallback)
     while game.active.any():
         active = game.active.copy()
+        everyone = bool(active.all())
         o_c = obs[CHASER]
         if obs_stats:
             o64 = o_c.astype(np.float64)
             obs_sum[active] += o64[active]
             obs_sq[active] += (o64 * o64)[active]
-        a_c = _check_batch_actions(CHASER, chaser_policy(o_c, active, 2), active, n, 2)
-        a_e = _check_batch_actions(ESCAPEE, escapee_policy(obs[ESCAPEE], active, 2), active, n, 2)
+        a_c = chaser_policy(o_c, active, 2)
+        a_e = escapee_policy(obs[ESCAPEE], active, 2)
+        if check_c:
+            a_c = _check_batch_actions(CHASER, a_c, active, n, 2)
+        if check_e:
+            a_e = _check_batch_actions(ESCAPEE, a_e, active, n, 2)
         if symmetry_weight:
             mirrored_obs = o_c.copy()
             mirrored_obs[:, 1] = -mirrored_obs[:, 1]
@@ -223,15 +309,25 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
             sym = np.sqrt(d0 * d0 + d1 * d1)
         rewards = game.step(a_c, a_e)
         r_c = rewards[CHASER] - symmetry_weight * sym if symmetry_weight else rewards[CHASER]
-        returns_c[active] += r_c[active]
-        returns_e[active] += rewards[ESCAPEE][active]
-        sums[active, 0] += game.distance[active]
-        sums[active, 1] += game.v[active]
-        sums[active, 2] += np.abs(game.heading_error[active])
-        if symmetry_weight:
-            sums[active, 3] += -(-symmetry_weight * sym[active])
-        new_catch = active & game.caught & (first_catch < 0)
-        first_catch[new_catch] = game.steps[new_catch]
+        if everyone:
+            returns_c += r_c
+            returns_e += rewards[ESCAPEE]
+            sums[:, 0] += game.distance
+            sums[:, 1] += game.v
+            sums[:, 2] += np.abs(game.heading_error)
+            if symmetry_weight:
+                sums[:, 3] += -(-symmetry_weight * sym)
+        else:
+            returns_c[active] += r_c[active]
+            returns_e[active] += rewards[ESCAPEE][active]
+            sums[active, 0] += game.distance[active]
+            sums[active, 1] += game.v[active]
+            sums[active, 2] += np.abs(game.heading_error[active])
+            if symmetry_weight:
+                sums[active, 3] += -(-symmetry_weight * sym[active])
+        if game.caught.any():
+            new_catch = active & game.caught & (first_catch < 0)
+            first_catch[new_catch] = game.steps[new_catch]
         obs = game.observations()
         for i in last_info:
             if active[i]:

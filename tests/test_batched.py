@@ -3,6 +3,8 @@ every scenario, with catches, re-placements, time-outs and episodes ending at di
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -218,3 +220,31 @@ def test_a_long_chunk_runs_as_consecutive_batches_with_the_same_episodes():
     env.close()
     _assert_same(single, rollout_batch(kw, chasers, escapees, seeds, max_batch=4))  # batches of 4, 4, 3
     _assert_same(single, rollout_batch(kw, chasers, escapees, seeds, max_batch=None))
+
+
+@pytest.mark.parametrize("chaser", ["unicycle", "agile"])
+def test_episodes_sharing_weights_are_the_single_env_episodes(chaser):
+    """A CMA-ES population's layout: each candidate's rollouts (equal weights, separate objects,
+    some normalised), against escapees drawn from a small ensemble, in uneven groups."""
+    rng = np.random.default_rng(7)
+    candidates = [MLPPolicy.random(5, 2, rng, 0.5) for _ in range(5)]
+    candidates[1].set_normalizer(np.full(5, 0.1), np.full(5, 2.0))
+    ensemble = [MLPPolicy.random(3, 2, rng, 0.5) for _ in range(2)]
+    chasers, escapees = [], []
+    for k, cand in enumerate(candidates):
+        for r in range(3 if k < 4 else 1):  # the last candidate's single row makes the groups uneven
+            chasers.append(copy.deepcopy(cand))
+            escapees.append(NamedEscapee(f"adv{r % 2}", MLPEscapee(copy.deepcopy(ensemble[r % 2]))))
+    seeds = list(range(len(chasers)))
+    kw = {"chaser": chaser, "scenario": "learned", "max_steps": 800}
+    env = ChaseEscapeEnv(**kw)
+    single = [rollout(env, c, e, s, obs_stats=True) for c, e, s in zip(chasers, escapees, seeds)]
+    env.close()
+    whole = rollout_batch(kw, chasers, escapees, seeds, obs_stats=True)
+    _assert_same(single, whole)
+    # split where the distinct weight sets (a candidate's rollouts count once) would pass 3, and
+    # one episode at a time: an episode's result does not depend on what shares its batch
+    for limits in ({"max_weight_sets": 3}, {"max_batch": 1}):
+        part = rollout_batch(kw, chasers, escapees, seeds, obs_stats=True, **limits)
+        assert [e.returns for e in part] == [e.returns for e in whole]
+    assert len({round(e.returns["chaser_0"], 6) for e in single}) > 5  # the episodes differ
