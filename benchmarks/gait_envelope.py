@@ -6,9 +6,10 @@ helps the chase if the generator itself can run and turn. This measures, with no
 - ``joint``: the package's joint-space ``TrotGenerator`` (``GaitPolicy``'s generator) with two
   steering attempts added: a left / right swing asymmetry ``k_swing`` and a phase-locked hip
   abduction ``k_abd`` (front feet stepping one way, rear feet the other);
-- ``foot``: a foot-space trot: each foot's path in the body frame (stance: the ground moving by the
-  commanded twist ``(vx, omega)`` over half a period; swing: back to the front, lifted), turned into
-  joint angles by PyBullet's inverse kinematics on a fixed-base copy of the robot.
+- ``foot``: a foot-space trot (and, for comparison, a bound): each foot's path in the body frame
+  (stance: the ground moving by the commanded twist ``(vx, omega)`` over half a period; swing:
+  back to the front, lifted), turned into joint angles by PyBullet's inverse kinematics on a
+  fixed-base copy of the robot.
 
 Every case is one 4-s episode from the settled reference pose (``escape`` mode, so a fall does
 not end it), at the ``small`` preset's control rate (action repeat 4, 125 Hz), the command ramped
@@ -33,7 +34,8 @@ from chase_escape.policies import TrotGenerator
 from chase_escape.robots.laikago import MOTOR_JOINTS, REFERENCE_POSE, URDF
 
 TOES = (3, 7, 11, 15)  # the toe links of FR, FL, RR, RL
-TROT_OFFSETS = np.array(TrotGenerator().phase_offsets)
+TROT_OFFSETS = np.array(TrotGenerator().phase_offsets)  # FR, FL, RR, RL: diagonal pairs in phase
+BOUND_OFFSETS = np.array([0.0, 0.0, math.pi, math.pi])  # front pair, then rear pair
 YAW_STEP = np.array([-1.0, 1.0, 1.0, -1.0])  # abduction that steps the front feet left, rear right
 SIDE = np.array([-1.0, 1.0, -1.0, 1.0])  # right legs -1, left legs +1
 ACTION_REPEAT, SECONDS, RAMP = 4, 4.0, 1.0
@@ -43,8 +45,8 @@ ZIGZAG_SEED = 7_000_000  # learning_speed.py's held-out static-zigzag seeds
 class FootTrot:
     """Foot paths in the body frame for a commanded twist, joint angles by inverse kinematics."""
 
-    def __init__(self, frequency: float, lift: float) -> None:
-        self.frequency, self.lift = frequency, lift
+    def __init__(self, frequency: float, lift: float, offsets: np.ndarray = TROT_OFFSETS) -> None:
+        self.frequency, self.lift, self.offsets = frequency, lift, offsets
         self.cid = p.connect(p.DIRECT)
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.cid)
         self.body = p.loadURDF(URDF, (0, 0, 0), useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES,
@@ -58,7 +60,7 @@ class FootTrot:
         out = self.nominal.copy()
         half_period = 0.5 / self.frequency
         for leg in range(4):
-            ph = (phase + TROT_OFFSETS[leg]) % (2 * math.pi)
+            ph = (phase + self.offsets[leg]) % (2 * math.pi)
             rx, ry = self.nominal[leg, :2]
             stride = np.array([vx - omega * ry, omega * rx]) * half_period  # the ground's travel in a stance
             if ph < math.pi:  # stance: from the front (+stride / 2) to the back
@@ -136,18 +138,25 @@ def main() -> None:
         for turn in (-1.0, 1.0) if (k_abd or k_swing) else (0.0,):
             result = rollout(lambda ph, ramp: joint_trot_action(ph, ramp * turn, k_abd, k_swing), tg.frequency)  # noqa: B023
             print(row.format("joint", f"2 Hz, k_abd {k_abd}, k_swing {k_swing}, turn {turn:+.0f}", *result))
-    for frequency, lift, commands in (
-        (2.0, 0.06, ((0.4, 0.0), (0.8, 0.0), (0.4, 2.0), (0.4, 4.0), (0.4, -4.0), (0.0, 4.0))),
-        (2.5, 0.08, ((1.2, 0.0), (2.0, 0.0))),
-        (3.5, 0.10, ((1.6, 0.0), (2.5, 0.0))),
+    for gait, offsets, frequency, lift, commands in (
+        ("trot", TROT_OFFSETS, 2.0, 0.06, ((0.4, 0.0), (0.8, 0.0), (0.4, 2.0), (0.4, 4.0), (0.4, -4.0), (0.0, 4.0))),
+        ("trot", TROT_OFFSETS, 2.5, 0.08, ((1.2, 0.0), (2.0, 0.0))),
+        ("trot", TROT_OFFSETS, 3.0, 0.10, ((2.0, 0.0), (3.0, 0.0), (2.0, 2.0))),
+        ("trot", TROT_OFFSETS, 3.5, 0.10, ((1.6, 0.0), (2.5, 0.0))),
+        ("bound", BOUND_OFFSETS, 3.0, 0.10, ((2.0, 0.0), (3.0, 0.0))),
     ):
-        trot = FootTrot(frequency, lift)
+        trot = FootTrot(frequency, lift, offsets)
         for vx, omega in commands:
             result = rollout(lambda ph, ramp: trot.action(ph, ramp * vx, ramp * omega), frequency)  # noqa: B023
-            print(row.format("foot", f"{frequency} Hz, lift {lift} m, vx {vx}, omega {omega}", *result))
+            print(row.format(f"foot {gait}", f"{frequency} Hz, lift {lift} m, vx {vx}, omega {omega}", *result))
         trot.close()
     print("\n| foot trot + pursuit | catches on 10 static-zigzag seeds (6 s) | mean | fell |\n|---|---|---|---|")
-    for frequency, lift, vmax, gain in ((2.0, 0.06, 0.8, 4.0), (2.0, 0.06, 0.8, 8.0), (2.5, 0.08, 1.2, 4.0)):
+    for frequency, lift, vmax, gain in (
+        (2.0, 0.06, 0.8, 4.0),
+        (2.0, 0.06, 0.8, 8.0),
+        (2.5, 0.08, 1.2, 4.0),
+        (3.0, 0.10, 2.0, 4.0),
+    ):
         trot = FootTrot(frequency, lift)
         results = [pursuit_episode(trot, ZIGZAG_SEED + k, vmax, gain) for k in range(10)]
         trot.close()
