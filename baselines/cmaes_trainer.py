@@ -34,7 +34,7 @@ from chase_escape.escapees import MLPEscapee, make_escapee
 from chase_escape.evaluation import NamedEscapee, evaluation_tasks
 from chase_escape.executors import EpisodeTask, make_executor
 from chase_escape.metrics import summarize
-from chase_escape.policies import GaitPolicy, MLPPolicy, RunningMeanStd
+from chase_escape.policies import FootTrotGenerator, GaitPolicy, MLPPolicy, RunningMeanStd, TrotGenerator
 from chase_escape.records import EpisodeSpec
 from chase_escape.robots import DotBot, chaser_dims
 from chase_escape.world import SIM_TIMESTEP
@@ -110,8 +110,10 @@ class CMAESTrainer:
         c = self.cfg
         meta = {"robot": c.chaser, "role": "chaser", "d_min": c.d_min, "algo": self.algo,
                 "action_repeat": c.action_repeat}  # fmt: skip
-        if c.policy == "gait":
-            policy = GaitPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta, SIM_TIMESTEP * c.action_repeat)
+        if c.policy in ("gait", "foot-gait"):
+            generator = FootTrotGenerator() if c.policy == "foot-gait" else TrotGenerator()
+            policy = GaitPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta, SIM_TIMESTEP * c.action_repeat,
+                                generator)  # fmt: skip
         else:
             policy = MLPPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta)
         rms = self.state.obs_rms

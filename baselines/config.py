@@ -66,6 +66,9 @@ class ConfigMixin:
         return "\n".join(f"  {f.name} = {f.default!r}: {f.metadata['help']}" for f in fields(cls))
 
 
+#: the CMA-ES chaser's policy classes (``policy=``)
+POLICIES = ("mlp", "gait", "foot-gait")
+
 ENV_HELP = {
     "chaser": "chaser robot: laikago, unicycle or agile",
     "max_steps": "episode length in env steps (each action_repeat x 0.002 s)",
@@ -139,7 +142,11 @@ class CMAESConfig(EnvConfig):
         "(chase_escape.batched; returns equal to ~1e-12, outcomes exactly)",
     )
     # Learning-speed levers (docs/training.md); the defaults are the paper's protocol.
-    policy: str = _f("mlp", "chaser policy: mlp (the paper's) or gait (an MLP modulating a trot generator, PMTG)")
+    policy: str = _f(
+        "mlp",
+        "chaser policy: mlp (the paper's), gait (an MLP modulating a joint-space trot "
+        "generator, PMTG) or foot-gait (modulating a foot-space trot that steers)",
+    )
     obs_norm: bool = _f(False, "normalise the chaser's observations by their running mean / std (ARS)")
     mirrored: bool = _f(False, "mirrored (antithetic) sampling: candidates in pairs mean +- sigma z")
     mean_lr: float = _f(1.0, "CMA-ES learning rate of the mean (pycma CMA_cmean)")
@@ -168,12 +175,13 @@ class CMAESConfig(EnvConfig):
             )
         if not 0 <= self.heldout_per_generation < max(self.escapees_per_generation, 1):
             raise ValueError("heldout_per_generation: expected fewer held-out than trained escapees per generation")
-        if self.policy not in ("mlp", "gait"):
-            raise ValueError(f"policy: expected 'mlp' or 'gait', got {self.policy!r}")
-        if self.policy == "gait" and self.chaser != "laikago":
-            raise ValueError(f"policy: 'gait' drives the Laikago's joints, got chaser={self.chaser!r}")
-        if self.policy == "gait" and self.symmetry_weight:
-            raise ValueError("symmetry_weight: expected 0 with policy='gait' (the gait's phase is episode state)")
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy: expected one of {POLICIES}, got {self.policy!r}")
+        if self.policy != "mlp" and self.chaser != "laikago":
+            raise ValueError(f"policy: {self.policy!r} drives the Laikago's joints, got chaser={self.chaser!r}")
+        if self.policy != "mlp" and self.symmetry_weight:
+            raise ValueError(f"symmetry_weight: expected 0 with policy={self.policy!r} (the gait's phase is "
+                             "episode state)")  # fmt: skip
         if self.mirrored and self.chaser_popsize % 2:
             raise ValueError(f"chaser_popsize: mirrored sampling needs an even population, got {self.chaser_popsize}")
         if not 0 < self.mean_lr <= 1:

@@ -9,7 +9,9 @@ helps the chase if the generator itself can run and turn. This measures, with no
 - ``foot``: a foot-space trot (and, for comparison, a bound): each foot's path in the body frame
   (stance: the ground moving by the commanded twist ``(vx, omega)`` over half a period; swing:
   back to the front, lifted), turned into joint angles by PyBullet's inverse kinematics on a
-  fixed-base copy of the robot.
+  fixed-base copy of the robot (iterative, 1-3 cm off the targets); then the same paths through
+  the package's ``FootTrotGenerator`` (``policy="foot-gait"``), whose closed-form inverse
+  kinematics is exact.
 
 Every case is one 4-s episode from the settled reference pose (``escape`` mode, so a fall does
 not end it), at the ``small`` preset's control rate (action repeat 4, 125 Hz), the command ramped
@@ -30,7 +32,7 @@ import pybullet as p
 import pybullet_data
 
 from chase_escape.env import ChaseEscapeEnv
-from chase_escape.policies import TrotGenerator
+from chase_escape.policies import FootTrotGenerator, TrotGenerator
 from chase_escape.robots.laikago import MOTOR_JOINTS, REFERENCE_POSE, URDF
 
 TOES = (3, 7, 11, 15)  # the toe links of FR, FL, RR, RL
@@ -150,6 +152,11 @@ def main() -> None:
             result = rollout(lambda ph, ramp: trot.action(ph, ramp * vx, ramp * omega), frequency)  # noqa: B023
             print(row.format(f"foot {gait}", f"{frequency} Hz, lift {lift} m, vx {vx}, omega {omega}", *result))
         trot.close()
+    package = FootTrotGenerator()  # the package's generator: the same feet, exact closed-form inverse kinematics
+    for vx, omega in ((0.4, 0.0), (0.8, 0.0), (0.4, 3.0), (0.4, -3.0), (0.0, 3.0)):
+        result = rollout(lambda ph, ramp: package.action(ph, ramp * vx, ramp * omega), package.frequency)  # noqa: B023
+        label = f"{package.frequency} Hz, lift {package.lift} m, vx {vx}, omega {omega}"
+        print(row.format("FootTrotGenerator (exact IK)", label, *result))
     print("\n| foot trot + pursuit | catches on 10 static-zigzag seeds (6 s) | mean | fell |\n|---|---|---|---|")
     for frequency, lift, vmax, gain in (
         (2.0, 0.06, 0.8, 4.0),

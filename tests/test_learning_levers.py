@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from chase_escape import MLPPolicy, rollout
-from chase_escape.policies import GaitPolicy, RunningMeanStd, TrotGenerator, load_policy
+from chase_escape.policies import FootTrotGenerator, GaitPolicy, RunningMeanStd, TrotGenerator, load_policy
 from chase_escape.records import CHASER, ESCAPEE
+from chase_escape.robots.laikago import REFERENCE_POSE
+from chase_escape.robots.laikago_kinematics import joint_angles, toe_positions
 from chase_escape.rollout import play
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.cmaes import CMAES
@@ -173,6 +175,65 @@ def test_the_zero_gait_trots_forward_without_falling(make_env):
     episode = rollout(env, GaitPolicy(27, control_dt=0.008), None, seed=0, record=True)
     assert episode.fall_step is None and episode.length == 750
     assert episode.trajectory["chaser_pose"][-1][0] > 1.5  # x: ~0.4 m/s for 6 s
+
+
+def test_foot_trot_feet_at_known_phases():
+    gen = FootTrotGenerator(frequency=2.5, lift=0.05)
+    standing = toe_positions(REFERENCE_POSE)
+    half_period = 0.5 / 2.5
+    # phase 0: FR and RL start their stance at the front, FL and RR start their swing at the back
+    feet = gen.feet(0.0, vx=1.0, omega=0.0)
+    np.testing.assert_allclose(feet[:, 0] - standing[:, 0], [0.5, -0.5, -0.5, 0.5] * np.array(half_period), atol=1e-12)
+    np.testing.assert_allclose(feet[:, 1:], standing[:, 1:], atol=1e-12)
+    # a quarter period on: stance feet under the hip, swing feet at the top of the lift
+    feet = gen.feet(math.pi / 2, vx=1.0, omega=0.0)
+    np.testing.assert_allclose(feet[:, 0], standing[:, 0], atol=1e-12)
+    np.testing.assert_allclose(feet[:, 2] - standing[:, 2], [0.0, 0.05, 0.05, 0.0], atol=1e-12)
+    # a pure turn moves each stance foot across its lever arm: (-omega y, omega x) T / 2
+    feet = gen.feet(0.0, vx=0.0, omega=2.0)
+    np.testing.assert_allclose(feet[0, :2] - standing[0, :2], 0.5 * 2.0 * half_period * np.array(
+        [-standing[0, 1], standing[0, 0]]), atol=1e-12)  # fmt: skip
+    # the action is the inverse kinematics of those feet in normalised units
+    q = REFERENCE_POSE + 0.5 * gen.action(1.0, 0.3, 0.5)
+    np.testing.assert_allclose(q, joint_angles(gen.feet(1.0, 0.3, 0.5)), atol=1e-12)
+
+
+def test_foot_gait_policy_with_zero_parameters_is_the_generator_and_round_trips(tmp_path):
+    gen = FootTrotGenerator()
+    policy = GaitPolicy(27, control_dt=0.008, generator=gen, metadata={"role": "chaser", "robot": "laikago"})
+    assert policy.mlp.act_dim == 12 + 3
+    obs = np.zeros(27)
+    for k in range(4):
+        phase = (2 * math.pi * gen.frequency * 0.008 * k) % (2 * math.pi)
+        np.testing.assert_allclose(policy.act(obs), gen.action(phase, gen.speed, 0.0), atol=1e-12)
+    rng = np.random.default_rng(2)
+    policy.set_params(rng.normal(0, 0.1, policy.num_params))
+    loaded = load_policy(policy.save(tmp_path / "foot.npz"), obs_dim=27, act_dim=12)
+    assert isinstance(loaded.generator, FootTrotGenerator) and loaded.generator == gen
+    policy.reset()
+    for o in rng.normal(size=(10, 27)):
+        np.testing.assert_array_equal(loaded.act(o), policy.act(o))
+
+
+def test_the_zero_foot_gait_walks_forward_without_falling(make_env):
+    env = make_env(chaser="laikago", scenario="static_zigzag", max_steps=750, action_repeat=4)
+    episode = rollout(env, GaitPolicy(27, control_dt=0.008, generator=FootTrotGenerator()), None, seed=0, record=True)
+    assert episode.fall_step is None and episode.length == 750
+    assert episode.trajectory["chaser_pose"][-1][0] > 1.2  # x: ~0.27 m/s for 6 s
+
+
+def test_the_cmaes_trainer_builds_the_configured_gait(tmp_path):
+    cfg = CMAESConfig(policy="foot-gait", symmetry_weight=0.0, executor="serial")
+    trainer = make_algorithm("cmaes-zigzag", cfg, tmp_path / "run")
+    try:
+        chaser = trainer.chaser_policy()
+        assert isinstance(chaser, GaitPolicy) and isinstance(chaser.generator, FootTrotGenerator)
+    finally:
+        trainer.close()
+    with pytest.raises(ValueError, match=r"policy: expected one of \('mlp', 'gait', 'foot-gait'\)"):
+        CMAESConfig(policy="bound")
+    with pytest.raises(ValueError, match="drives the Laikago's joints"):
+        CMAESConfig(policy="foot-gait", chaser="unicycle")
 
 
 def test_symmetry_term_refuses_a_stateful_chaser(make_env):
