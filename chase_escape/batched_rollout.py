@@ -2,10 +2,10 @@
 
 :func:`rollout_batch` is :func:`chase_escape.rollout.rollout` for N (chaser, escapee, seed) at once
 over one :class:`chase_escape.batched.BatchedGame`: ``MLPPolicy`` chasers and learned escapees are
-evaluated as one batched forward (a weight set per distinct policy, stacked; with every row's
-weights distinct numpy's batched matrix product gives each row the single policy's bits, rows
-sharing weights are one matrix-matrix product that may round the last bit differently), the
-scripted ``pursuit`` chaser and still escapees as array expressions, and any other policy (a
+evaluated as one batched forward (a weight set per distinct policy, stacked and broadcast over
+the rows that play it; numpy's batched matrix product gives each row the single policy's bits,
+whatever else shares the batch), the scripted ``pursuit`` chaser and still escapees as array
+expressions, and any other policy (a
 user's callable, ``flee``, ``random``...) is called episode by episode with the single env's
 arguments. The executors call it for every chunk of tasks on a kinematic chaser
 (:attr:`chase_escape.executors.EpisodeTask.batched`).
