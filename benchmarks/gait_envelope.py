@@ -45,36 +45,20 @@ ZIGZAG_SEED = 7_000_000  # learning_speed.py's held-out static-zigzag seeds
 
 
 class FootTrot:
-    """Foot paths in the body frame for a commanded twist, joint angles by inverse kinematics."""
+    """``FootTrotGenerator``'s feet paths, joint angles by PyBullet's iterative inverse kinematics."""
 
     def __init__(self, frequency: float, lift: float, offsets: np.ndarray = TROT_OFFSETS) -> None:
-        self.frequency, self.lift, self.offsets = frequency, lift, offsets
+        self.paths = FootTrotGenerator(frequency=frequency, lift=lift, phase_offsets=tuple(offsets))
+        self.frequency = frequency
         self.cid = p.connect(p.DIRECT)
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.cid)
         self.body = p.loadURDF(URDF, (0, 0, 0), useFixedBase=True, flags=p.URDF_IGNORE_VISUAL_SHAPES,
                                physicsClientId=self.cid)  # fmt: skip
-        for k, j in enumerate(MOTOR_JOINTS):
+        for k, j in enumerate(MOTOR_JOINTS):  # the solver starts from the reference pose every call
             p.resetJointState(self.body, j, REFERENCE_POSE[k], physicsClientId=self.cid)
-        self.nominal = np.array([p.getLinkState(self.body, t, computeForwardKinematics=1, physicsClientId=self.cid)[4]
-                                 for t in TOES])  # fmt: skip
-
-    def feet(self, phase: float, vx: float, omega: float) -> np.ndarray:
-        out = self.nominal.copy()
-        half_period = 0.5 / self.frequency
-        for leg in range(4):
-            ph = (phase + self.offsets[leg]) % (2 * math.pi)
-            rx, ry = self.nominal[leg, :2]
-            stride = np.array([vx - omega * ry, omega * rx]) * half_period  # the ground's travel in a stance
-            if ph < math.pi:  # stance: from the front (+stride / 2) to the back
-                out[leg, :2] += (0.5 - ph / math.pi) * stride
-            else:  # swing: back to the front, lifted on a half sine
-                s = (ph - math.pi) / math.pi
-                out[leg, :2] += (s - 0.5) * stride
-                out[leg, 2] += self.lift * math.sin(s * math.pi)
-        return out
 
     def action(self, phase: float, vx: float, omega: float) -> np.ndarray:
-        targets = [list(f) for f in self.feet(phase, vx, omega)]
+        targets = [list(f) for f in self.paths.feet(phase, vx, omega)]
         q = np.array(p.calculateInverseKinematics2(self.body, list(TOES), targets, maxNumIterations=30,
                                                    residualThreshold=1e-4, physicsClientId=self.cid))  # fmt: skip
         return np.clip((q - REFERENCE_POSE) / 0.5, -1.0, 1.0)  # the Laikago's action_scale
