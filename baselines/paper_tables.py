@@ -44,6 +44,8 @@ TABLE_II = (("fall_rate", "Fall", "{:.0f}"), ("catch_rate", "Catch", "{:.0f}"), 
             ("mean_distance", "Distance", "{:.2f}"), ("mean_speed", "Speed", "{:.2f}"),
             ("mean_heading_error", "θ", "{:.2f}"))  # fmt: skip
 CROSS_EVAL_SEED, SINE_SEED, UNSEEN_SEED = 2_000_000, 0, 3_000_000
+#: the chasers scripted ``pursuit`` can drive (a speed and turn command; the Laikago takes 12 joints)
+SCRIPTED_PURSUIT_ROBOTS = ("unicycle", "agile")
 
 
 @dataclass(frozen=True)
@@ -90,14 +92,19 @@ def chaser_entry(item: str) -> ChaserEntry:
 
 
 def table_robot(chasers: Sequence[ChaserEntry], robot: str | None = None) -> str:
-    """The chaser robot every row is tested on: ``robot``, else the one every saved policy names."""
+    """The chaser robot every row is tested on: ``robot``, else the one every saved policy names;
+    a ``ValueError`` before any episode runs where a row cannot drive it (``pursuit`` on the Laikago)."""
     named = {c.robot for c in chasers if c.robot is not None}
-    if robot is not None:
-        return robot
-    if len(named) != 1:
-        raise ValueError(f"--robot: the chasers were trained on {sorted(named) or 'no saved robot'}; "
-                         "name the robot to test them on")  # fmt: skip
-    return named.pop()
+    if robot is None:
+        if len(named) != 1:
+            raise ValueError(f"--robot: the chasers were trained on {sorted(named) or 'no saved robot'}; "
+                             "name the robot to test them on")  # fmt: skip
+        robot = named.pop()
+    if robot not in SCRIPTED_PURSUIT_ROBOTS and any(c.spec == "pursuit" for c in chasers):
+        raise ValueError(f"chaser 'pursuit': scripted pure pursuit commands a speed and a turn rate, which only the "
+                         f"kinematic chasers ({', '.join(SCRIPTED_PURSUIT_ROBOTS)}) take; the {robot} has no "
+                         "scripted controller here: leave the row out")  # fmt: skip
+    return robot
 
 
 def escapee_set(items: Sequence[str]) -> list[str]:

@@ -12,7 +12,7 @@ row                trainer                 what it trains against
 ``maddpg``         ``maddpg``              both agents learning, for pi_adversary's wall-clock,
                                            control at 50 Hz, episodes as long as the CMA-ES rows
 ``matd3``          ``matd3``               the same with MATD3
-``pursuit``        none (scripted)         pure pursuit at full speed
+``pursuit``        none (scripted)         pure pursuit at full speed (kinematic chasers only)
 =================  ======================  ====================================================
 
 The five CMA-ES chasers share one config (the robot's preset: ``agile`` or ``small``), so each
@@ -115,12 +115,15 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     return status
 
 
-def chaser_rows(out: str | Path) -> list[paper_tables.ChaserEntry]:
-    """The tables' rows: every trained chaser under ``out`` (``pi_<row>``) and scripted pursuit."""
+def chaser_rows(out: str | Path, robot: str) -> list[paper_tables.ChaserEntry]:
+    """The tables' rows: every trained chaser under ``out`` (``pi_<row>``), and scripted pursuit
+    where the robot takes its commands (the kinematic chasers; the Laikago has no scripted row)."""
     out = Path(out)
     rows = [paper_tables.chaser_entry(f"pi_{row}={out / row / 'chaser.npz'}")
             for row in (*CMAES_ROWS, *ACTOR_CRITIC_ROWS) if (out / row / "chaser.npz").exists()]  # fmt: skip
-    return [*rows, paper_tables.chaser_entry("pursuit")]
+    if robot in paper_tables.SCRIPTED_PURSUIT_ROBOTS:
+        rows.append(paper_tables.chaser_entry("pursuit"))
+    return rows
 
 
 def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any = None,
@@ -128,7 +131,7 @@ def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any =
     """Table I, Table II (both halves) and Fig. 6 for the rows under ``out``, in ``out/tables``."""
     out = Path(out)
     tables = out / "tables"
-    chasers = chaser_rows(out)
+    chasers = chaser_rows(out, robot)
     adversary = out / "adversary"
     cross = paper_tables.cross_eval(chasers, paper_tables.escapee_set([str(adversary / "ensemble")]), episodes,
                                     executor, robot)  # fmt: skip

@@ -184,6 +184,19 @@ def test_table_commands_report_bad_input_in_one_line(tmp_path, capsys):
     assert "expected .npz policies in this folder" in capsys.readouterr().err
     assert main(["sine", "--policy", "pursuit", "--out", str(tmp_path)]) == 2  # pursuit names no robot
     assert "--robot" in capsys.readouterr().err
+    # scripted pursuit commands a speed and a turn: refused on the Laikago before any episode runs
+    assert main(["sine", "--policy", "pursuit", "--robot", "laikago", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "chaser 'pursuit'" in err and "laikago has no scripted controller" in err
+
+
+def test_reproduce_adds_scripted_pursuit_only_where_the_robot_takes_its_commands():
+    from chase_escape_baselines import reproduce
+
+    laikago = [c.label for c in reproduce.chaser_rows(AGILE.parent / "laikago_reproduction", "laikago")]
+    assert "pi_cone" in laikago and "pursuit" not in laikago  # the committed rows, no scripted one
+    agile = [c.label for c in reproduce.chaser_rows(AGILE, "agile")]
+    assert agile[-1] == "pursuit" and "pi_adversary" in agile
 
 
 def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_retrains_nothing(tmp_path):
