@@ -72,6 +72,25 @@ def _save_status(out: Path, status: dict[str, Any]) -> None:
     atomic_write_bytes(out / "reproduce.json", json.dumps(status, indent=1).encode())
 
 
+#: config fields a resumed reproduction may change: where its episodes run, not what they are
+RUN_PLACE_FIELDS = ("executor", "workers")
+
+
+def _check_same_config(out: Path, status: dict[str, Any], config: dict[str, Any]) -> None:
+    """Refuse to continue a folder whose runs were trained with another CMA-ES config: its rows
+    would no longer share one budget and one preset, and ``reproduce.json`` would misreport them
+    (a preset changed since, a ``--set`` forgotten). A ``ValueError`` naming every differing field."""
+    before = status.get("cmaes_config")
+    if not status.get("runs") or before is None:
+        return
+    # a field the folder's record lacks is a lever added since, which its runs did not use
+    differ = [f"{k}: {before[k]!r} there, {v!r} now" for k, v in config.items()
+              if k in before and k not in RUN_PLACE_FIELDS and before[k] != v]  # fmt: skip
+    if differ:
+        raise ValueError(f"reproduce: {out} holds runs trained with another config ({'; '.join(differ)}); "
+                         "repeat its --set / --budget-scale / --seed, or use a new --out")  # fmt: skip
+
+
 def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
     """Train one run to its end (resuming it if it has a checkpoint); its steps and wall-clock."""
     resume = (run_dir / "checkpoint.pkl").exists()
@@ -92,6 +111,7 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     out.mkdir(parents=True, exist_ok=True)
     status = _status(out)
     cfg = cmaes_config(robot, budget_scale, overrides, seed)
+    _check_same_config(out, status, json.loads(cfg.to_json()))
     status.update(robot=robot, budget_scale=budget_scale, overrides=list(overrides), seed=seed,
                   cmaes_config=json.loads(cfg.to_json()))  # fmt: skip
     # pi_adversary first: the actor-critic runs get its wall-clock

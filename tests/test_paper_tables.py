@@ -222,3 +222,7 @@ def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_ret
     reproduce.reproduce(tmp_path, "agile", episodes=2, overrides=tiny)
     assert {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")} == before
     assert json.loads((tmp_path / "reproduce.json").read_text())["runs"] == status["runs"]
+    # another config would mix budgets in one folder: refused, naming the field, before any training
+    with pytest.raises(ValueError, match="max_steps: 100 there, 120 now"):
+        reproduce.reproduce(tmp_path, "agile", episodes=2, overrides=[*tiny, "max_steps=120"])
+    reproduce.reproduce(tmp_path, "agile", episodes=2, overrides=[*tiny[:-1], "executor=pool", "workers=1"])
