@@ -4,8 +4,11 @@
 - ``small``: Algorithm 1 on the Laikago in about an hour on 2 cores, with what the
   learning-speed benchmark selected (docs/training.md, docs/results.md): the paper's MLP at
   125 Hz (``action_repeat=4``, the PD loop still at 500 Hz) over 6-s episodes
-  (``max_steps=750``), a fall penalty of 2 (without it every configuration we measured settled
-  on lunging at the first target and falling) plus 2 per second of episode a fall cuts short
+  (``max_steps=750``), its observations normalised by their running mean / std (``obs_norm``,
+  ARS: over two seeds as many catches with fewer falls, and the only configuration measured to
+  reach milestone M1; the runs committed before 2026-12-14 are ``--set obs_norm=false``), a
+  fall penalty of 2 (without it every configuration we measured settled on lunging at the
+  first target and falling) plus 2 per second of episode a fall cuts short
   (``fall_time_penalty``: against escapees faster than the chaser, an early fall otherwise beats
   walking, and generations 2 and 3 collapsed into falling), later generations warm-started at
   ``warm_sigma0=0.03``, population 32 with one rollout per candidate, 150 / 80 / 80 chaser
@@ -42,6 +45,7 @@ PRESETS: dict[str, CMAESConfig] = {
         chase_rollouts=1,
         max_steps=750,
         action_repeat=4,
+        obs_norm=True,
         fall_penalty=2.0,
         fall_time_penalty=2.0,
         warm_sigma0=0.03,
