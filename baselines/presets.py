@@ -5,8 +5,8 @@
   learning-speed benchmark selected (docs/training.md, docs/results.md): the paper's MLP at
   125 Hz (``action_repeat=4``, the PD loop still at 500 Hz) over 6-s episodes
   (``max_steps=750``), its observations normalised by their running mean / std (``obs_norm``,
-  ARS: over two seeds as many catches with fewer falls, and the only configuration measured to
-  reach milestone M1; the runs committed before 2026-12-14 are ``--set obs_norm=false``), a
+  ARS: over two seeds as many catches with fewer falls, and every run that reached milestone M1
+  used it; the runs committed before 2026-12-14 are ``--set obs_norm=false``), a
   fall penalty of 2 (without it every configuration we measured settled on lunging at the
   first target and falling) plus 2 per second of episode a fall cuts short
   (``fall_time_penalty``: against escapees faster than the chaser, an early fall otherwise beats
