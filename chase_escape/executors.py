@@ -172,6 +172,13 @@ class ProcessExecutor(SerialExecutor):
             self._pool = ProcessPoolExecutor(
                 self.workers, mp_context=mp.get_context("spawn"), initializer=_die_with_parent, initargs=(os.getpid(),)
             )
+            # When a worker dies, the pool's manager thread joins the task queue's feeder thread,
+            # which may be blocked writing a task into a pipe no worker reads any more: the manager,
+            # and with it the interpreter's exit, then hang for ever (CPython 3.11; seen as a test
+            # run that never exited). Told before its feeder starts, the queue is never joined.
+            queue = getattr(self._pool, "_call_queue", None)
+            if queue is not None:
+                queue.cancel_join_thread()
         return self._pool
 
     def worker_pids(self) -> list[int]:
@@ -239,16 +246,10 @@ class ProcessExecutor(SerialExecutor):
 
 
 def _kill_workers(pool: ProcessPoolExecutor) -> None:
-    """SIGKILL the pool's live workers. Tasks still queued for dead workers would block the pool's
-    queue feeder thread on a pipe nobody reads, and the interpreter's exit joins that thread
-    (seen: a test run that never exited after a worker was killed), so the queue is told not to
-    be joined."""
+    """SIGKILL the pool's live workers (its task queue is never joined: ``_ensure_pool``)."""
     for proc in list((getattr(pool, "_processes", None) or {}).values()):
         if proc.is_alive():
             proc.kill()
-    queue = getattr(pool, "_call_queue", None)
-    if queue is not None:
-        queue.cancel_join_thread()
 
 
 class _RayWorker:
