@@ -35,6 +35,7 @@ import numpy as np
 from chase_escape.checkpoint import atomic_write_bytes
 from chase_escape.evaluation import evaluation_tasks
 from chase_escape.metrics import summarize
+from chase_escape.robots import CHASERS, KINEMATIC_CHASERS
 from chase_escape.scenarios import scenario_config
 
 #: Table I's columns: the training environments, by the name of their scenario
@@ -44,8 +45,9 @@ TABLE_II = (("fall_rate", "Fall", "{:.0f}"), ("catch_rate", "Catch", "{:.0f}"), 
             ("mean_distance", "Distance", "{:.2f}"), ("mean_speed", "Speed", "{:.2f}"),
             ("mean_heading_error", "θ", "{:.2f}"))  # fmt: skip
 CROSS_EVAL_SEED, SINE_SEED, UNSEEN_SEED = 2_000_000, 0, 3_000_000
-#: the chasers scripted ``pursuit`` can drive (a speed and turn command; the Laikago takes 12 joints)
-SCRIPTED_PURSUIT_ROBOTS = ("unicycle", "agile")
+#: the chasers scripted ``pursuit`` can drive: the kinematic ones take its speed and turn command
+#: (the Laikago takes 12 joint targets)
+SCRIPTED_PURSUIT_ROBOTS = tuple(name for name, cfg in CHASERS.items() if cfg in KINEMATIC_CHASERS)
 
 
 @dataclass(frozen=True)

@@ -111,9 +111,10 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     out.mkdir(parents=True, exist_ok=True)
     status = _status(out)
     cfg = cmaes_config(robot, budget_scale, overrides, seed)
-    _check_same_config(out, status, json.loads(cfg.to_json()))
+    recorded = json.loads(cfg.to_json())
+    _check_same_config(out, status, recorded)
     status.update(robot=robot, budget_scale=budget_scale, overrides=list(overrides), seed=seed,
-                  cmaes_config=json.loads(cfg.to_json()))  # fmt: skip
+                  cmaes_config=recorded)  # fmt: skip
     # pi_adversary first: the actor-critic runs get its wall-clock
     for row in ("adversary", "cone", "circular", "zigzag", "single"):
         if status["runs"].get(row, {}).get("finished"):
