@@ -213,7 +213,9 @@ class CMAESTrainer:
                                  c.diagonal, c.mirrored, c.mean_lr)  # fmt: skip
         opponents = self.chase_opponents(stage)
         pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]
-        env_kw = self.cfg.env_kwargs(stage.scenario, "chase")
+        env_kw = dict(
+            self.cfg.env_kwargs(stage.scenario, "chase"), max_steps=c.chase_episode_steps(self._chase_count())
+        )
         t_cma = time.perf_counter()
         candidates = s.chaser_cma.ask()
         ask_seconds = time.perf_counter() - t_cma
@@ -236,9 +238,16 @@ class CMAESTrainer:
         row["cma_seconds"] = time.perf_counter() - t_cma + ask_seconds
         row["eval_seconds"] = t_eval
         row["sigma"] = s.chaser_cma.sigma
+        if c.curriculum_iterations:
+            row["episode_steps"] = env_kw["max_steps"]
         if s.iteration + 1 == stage.iterations or (s.iteration + 1) % c.eval_every == 0:
             row.update(self._evaluate_mean(stage, opponents))
         return row
+
+    def _chase_count(self) -> int:
+        """Chase iterations this run has done before the current one, over all stages (the curriculum's clock)."""
+        s = self.state
+        return s.iteration + sum(st.iterations for st in self.stages[: s.stage] if st.kind == "chase")
 
     def _evaluate_mean(self, stage: Stage, opponents: list[Adversary]) -> dict[str, Any]:
         c = self.cfg

@@ -150,10 +150,27 @@ class CMAESConfig(EnvConfig):
     obs_norm: bool = _f(False, "normalise the chaser's observations by their running mean / std (ARS)")
     mirrored: bool = _f(False, "mirrored (antithetic) sampling: candidates in pairs mean +- sigma z")
     mean_lr: float = _f(1.0, "CMA-ES learning rate of the mean (pycma CMA_cmean)")
+    curriculum_iterations: int = _f(
+        0,
+        "episode-length curriculum: the training episodes grow linearly from curriculum_start_steps to "
+        "max_steps over the run's first this many chase iterations (0: none, the paper's)",
+    )
+    curriculum_start_steps: int = _f(0, "with curriculum_iterations: the first chase iteration's episode length")
 
     def env_kwargs(self, scenario: str, mode: str) -> dict[str, Any]:
         """Keywords of the env every rollout of this run uses (``max_steps`` counts policy steps)."""
         return self.env_keywords(scenario=scenario, mode=mode)
+
+    def chase_episode_steps(self, chase_iteration: int) -> int:
+        """The training episodes' length (policy steps) at the run's ``chase_iteration``-th chase
+        iteration (from 0, counted over every chase stage): ``max_steps``, or with the curriculum a
+        linear ramp from ``curriculum_start_steps`` reaching ``max_steps`` at ``curriculum_iterations``.
+        Evaluations always run the full ``max_steps``."""
+        n = self.curriculum_iterations
+        if n == 0 or chase_iteration >= n:
+            return self.max_steps
+        start = self.curriculum_start_steps
+        return start + round((self.max_steps - start) * chase_iteration / n)
 
     def __post_init__(self) -> None:
         self.check_env()
@@ -186,6 +203,13 @@ class CMAESConfig(EnvConfig):
             raise ValueError(f"chaser_popsize: mirrored sampling needs an even population, got {self.chaser_popsize}")
         if not 0 < self.mean_lr <= 1:
             raise ValueError(f"mean_lr: expected a learning rate in (0, 1], got {self.mean_lr}")
+        if self.curriculum_iterations < 0:
+            raise ValueError(f"curriculum_iterations: expected >= 0, got {self.curriculum_iterations}")
+        if self.curriculum_iterations and not 1 <= self.curriculum_start_steps < self.max_steps:
+            raise ValueError(
+                f"curriculum_start_steps: expected 1 <= steps < max_steps={self.max_steps} with "
+                f"curriculum_iterations={self.curriculum_iterations}, got {self.curriculum_start_steps}"
+            )
 
 
 def check_executor(kind: str) -> None:

@@ -13,6 +13,10 @@ simulation steps, which do not depend on how busy the machine is) and, every ``-
 - M3 (turning): catch and fall rates on 20 sine-curve episodes (the paper's test: a target
   moving at 2 m/s along a random sine curve; the episode ends at a catch, fall or escape).
 
+The tests always run PyBullet's default physics (50 solver iterations), whatever
+``solver_iterations`` the configuration trains with: a gait learned with fewer iterations counts
+only if it transfers unchanged.
+
 It prints one table (milestone times in training minutes and env steps, the last and best
 sine rates), writes ``learning_speed.json`` and ``learning_speed.png`` (zigzag catches and sine
 catch rate against wall-clock) under ``--out``. A configuration is a name and ``FIELD=VALUE``
@@ -43,19 +47,22 @@ from chase_escape.evaluation import evaluation_tasks
 from chase_escape.metrics import summarize
 from chase_escape.world import SIM_TIMESTEP
 from chase_escape_baselines.cmaes_trainer import CMAESTrainer
+from chase_escape_baselines.config import EnvConfig
 from chase_escape_baselines.presets import preset
 
 ZIGZAG_SEED = 7_000_000  # evaluation seeds; training draws its seeds from the run's generator
 SINE_SEED = 8_000_000
 EPISODE_SIM_STEPS = 3000  # 6 s
+DEFAULT_PHYSICS = {"num_solver_iterations": EnvConfig().solver_iterations}  # the transfer check
 
 
 def milestone_eval(trainer: CMAESTrainer, zigzag_episodes: int, sine_episodes: int) -> dict[str, Any]:
     """M1 / M2 on static-zigzag seeds and the M3 rates on sine curves, for the CMA mean."""
     cfg = trainer.cfg
     chaser = trainer.chaser_policy()
-    zig_kw = dict(cfg.env_kwargs("static_zigzag", "chase"), max_steps=EPISODE_SIM_STEPS // cfg.action_repeat)
-    sine_kw = dict(cfg.env_kwargs("sine", "chase"), max_steps=10_000 // cfg.action_repeat)
+    zig_kw = dict(cfg.env_kwargs("static_zigzag", "chase"), max_steps=EPISODE_SIM_STEPS // cfg.action_repeat,
+                  **DEFAULT_PHYSICS)  # fmt: skip
+    sine_kw = dict(cfg.env_kwargs("sine", "chase"), max_steps=10_000 // cfg.action_repeat, **DEFAULT_PHYSICS)
     zig = trainer.executor.map(evaluation_tasks(zig_kw, chaser, None, zigzag_episodes, ZIGZAG_SEED))
     sine = trainer.executor.map(evaluation_tasks(sine_kw, chaser, None, sine_episodes, SINE_SEED))
     no_fall = [e.fall_step is None for e in zig]

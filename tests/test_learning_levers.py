@@ -1,5 +1,6 @@
 """The learning-speed options, each exactly: observation normalisation, mirrored sampling, the CMA
-mean's learning rate, action repeat, the gait prior (PMTG), and exact resume with all of them."""
+mean's learning rate, action repeat, the episode-length curriculum, the gait prior (PMTG), and exact
+resume with all of them."""
 
 from __future__ import annotations
 
@@ -89,10 +90,31 @@ def test_mean_learning_rate_scales_the_mean_step():
     np.testing.assert_allclose(steps[0.5], 0.5 * steps[1.0], rtol=1e-12)
 
 
+# --- the episode-length curriculum ----------------------------------------------------------------
+def test_curriculum_ramps_the_episode_length_linearly_then_holds_max_steps():
+    cfg = CMAESConfig(max_steps=750, curriculum_iterations=100, curriculum_start_steps=250)
+    assert [cfg.chase_episode_steps(i) for i in (0, 1, 50, 99, 100, 5000)] == [250, 255, 500, 745, 750, 750]
+    assert CMAESConfig(max_steps=750).chase_episode_steps(0) == 750  # off by default: the paper's
+
+
+def test_curriculum_clock_runs_over_every_chase_stage(tmp_path):
+    # smoke: 2 generations of 3 chase iterations with an escape stage between; the ramp spans 5 of them
+    cfg = preset("smoke", curriculum_iterations=5, curriculum_start_steps=50)
+    trainer = make_algorithm("cmaes-adversarial", cfg, tmp_path / "run")
+    assert trainer.train() is True
+    chase = [r for r in trainer.state.log if r["kind"] == "chase"]
+    assert [r["episode_steps"] for r in chase] == [50, 80, 110, 140, 170, 200]
+    # every training episode is cut at the ramp's length (the unicycle never falls; smoke catches nothing)
+    episodes = cfg.chaser_popsize * cfg.chase_rollouts
+    assert [r["steps"] for r in chase[:3]] == [episodes * n for n in (50, 80, 110)]
+
+
 def test_new_config_fields_are_checked_before_any_folder_exists(tmp_path):
     cases = {"policy=tree": "policy", "policy=gait": "drives the Laikago", "mean_lr=0": "mean_lr",
              "mirrored=true,chaser_popsize=7": "even population", "action_repeat=0": "action_repeat",
-             "warm_sigma0=-1": "warm_sigma0"}  # fmt: skip
+             "warm_sigma0=-1": "warm_sigma0", "curriculum_iterations=-1": "curriculum_iterations",
+             "curriculum_iterations=10,curriculum_start_steps=0": "curriculum_start_steps",
+             "curriculum_iterations=10,curriculum_start_steps=200": "curriculum_start_steps"}  # fmt: skip
     for assignment, message in cases.items():
         with pytest.raises(ValueError, match=message):
             preset("smoke").override(assignment.split(","))
@@ -253,6 +275,7 @@ def _rows(run_dir):
 def test_gait_normalised_mirrored_laikago_run_resumes_exactly(tmp_path):
     cfg = CMAESConfig(generations=1, chase_iterations=(4,), chaser_popsize=4, chase_rollouts=1, max_steps=30,
                       policy="gait", obs_norm=True, mirrored=True, action_repeat=2, mean_lr=0.7,
+                      curriculum_iterations=3, curriculum_start_steps=10,
                       symmetry_weight=0.0, eval_every=2, eval_episodes=2, executor="serial")  # fmt: skip
     whole = make_algorithm("cmaes-zigzag", cfg, tmp_path / "whole")
     assert whole.train() is True
