@@ -201,14 +201,14 @@ def _batches(chasers: Sequence[Any], escapees: Sequence[Any], max_batch: int | N
         return [slice(0, n)]
     parts, start, seen = [], 0, set()
     for i in range(n):
-        keys = {k for k in (_weights_key(chasers[i]), _weights_key(escapees[i])) if k is not None} - seen
+        own = {k for k in (_weights_key(chasers[i]), _weights_key(escapees[i])) if k is not None}
+        keys = own - seen
         full = (max_batch is not None and i - start >= max_batch) or (
             max_weight_sets is not None and len(seen) + len(keys) > max_weight_sets
         )
         if full and i > start:
             parts.append(slice(start, i))
-            start, seen = i, set()
-            keys = {k for k in (_weights_key(chasers[i]), _weights_key(escapees[i])) if k is not None}
+            start, seen, keys = i, set(), own
         seen |= keys
     parts.append(slice(start, n))
     return parts
