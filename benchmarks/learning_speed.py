@@ -47,7 +47,7 @@ from chase_escape.evaluation import evaluation_tasks
 from chase_escape.metrics import summarize
 from chase_escape.world import SIM_TIMESTEP
 from chase_escape_baselines.cmaes_trainer import CMAESTrainer
-from chase_escape_baselines.config import EnvConfig
+from chase_escape_baselines.config import CMAESConfig, EnvConfig
 from chase_escape_baselines.presets import preset
 
 ZIGZAG_SEED = 7_000_000  # evaluation seeds; training draws its seeds from the run's generator
@@ -58,13 +58,16 @@ DEFAULT_PHYSICS = {"num_solver_iterations": EnvConfig().solver_iterations}  # th
 
 def milestone_eval(trainer: CMAESTrainer, zigzag_episodes: int, sine_episodes: int) -> dict[str, Any]:
     """M1 / M2 on static-zigzag seeds and the M3 rates on sine curves, for the CMA mean."""
-    cfg = trainer.cfg
-    chaser = trainer.chaser_policy()
+    return milestone_tests(trainer.cfg, trainer.chaser_policy(), trainer.executor, zigzag_episodes, sine_episodes)
+
+
+def milestone_tests(cfg: CMAESConfig, chaser: Any, executor: Any, zigzag_episodes: int, sine_episodes: int) -> dict:
+    """The milestone tests of ``chaser`` (trained with ``cfg``) on the held-out seeds."""
     zig_kw = dict(cfg.env_kwargs("static_zigzag", "chase"), max_steps=EPISODE_SIM_STEPS // cfg.action_repeat,
                   **DEFAULT_PHYSICS)  # fmt: skip
     sine_kw = dict(cfg.env_kwargs("sine", "chase"), max_steps=10_000 // cfg.action_repeat, **DEFAULT_PHYSICS)
-    zig = trainer.executor.map(evaluation_tasks(zig_kw, chaser, None, zigzag_episodes, ZIGZAG_SEED))
-    sine = trainer.executor.map(evaluation_tasks(sine_kw, chaser, None, sine_episodes, SINE_SEED))
+    zig = executor.map(evaluation_tasks(zig_kw, chaser, None, zigzag_episodes, ZIGZAG_SEED))
+    sine = executor.map(evaluation_tasks(sine_kw, chaser, None, sine_episodes, SINE_SEED))
     no_fall = [e.fall_step is None for e in zig]
     sine_summary = summarize(sine)
     return {
@@ -74,6 +77,7 @@ def milestone_eval(trainer: CMAESTrainer, zigzag_episodes: int, sine_episodes: i
         "sine_catch_rate": sine_summary["catch_rate"],
         "sine_fall_rate": sine_summary["fall_rate"],
         "sine_speed": sine_summary["mean_speed"],
+        "zigzag_catches_se": float(np.std([e.catches for e in zig]) / math.sqrt(len(zig))),
     }
 
 
@@ -222,7 +226,13 @@ def main() -> None:
     parser.add_argument("--out", default="runs/learning_speed")
     parser.add_argument("--from", dest="saved", nargs="+", metavar="JSON",
                         help="train nothing: one table and plot of these saved learning_speed.json files")  # fmt: skip
+    parser.add_argument("--retest", nargs="+", metavar="RUN_DIR",
+                        help="train nothing: test the last CMA mean of these runs' folders (chaser_current.npz) "
+                             "again, with --zigzag-episodes / --sine-episodes episodes")  # fmt: skip
     args = parser.parse_args()
+    if args.retest:
+        retest(args.retest, args.zigzag_episodes, args.sine_episodes, args.workers)
+        return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.saved:
@@ -250,6 +260,25 @@ def main() -> None:
           f"{args.workers} workers; milestones as training minutes / env steps")  # fmt: skip
     print(table(results))
     print(f"\n{out / 'learning_speed.json'}, {out / 'learning_speed.png'}")
+
+
+def retest(run_dirs: list[str], zigzag_episodes: int, sine_episodes: int, workers: int) -> None:
+    """One row per run folder: its last CMA mean on more held-out seeds than the runs' own tests
+    (10 zigzag episodes per point, where one fall is 10 points)."""
+    from chase_escape.executors import make_executor
+    from chase_escape.policies import load_policy
+    from chase_escape_baselines.algorithms import read_run
+
+    print(f"| run | zigzag catches / 6 s (+- s.e., {zigzag_episodes} seeds) | zigzag fell % "
+          f"| sine catch % / fell % ({sine_episodes} curves) | sine speed m/s |")  # fmt: skip
+    print("|---|---|---|---|---|")
+    with make_executor("pool", workers=workers) as executor:
+        for d in run_dirs:
+            _, cfg = read_run(d)
+            p = milestone_tests(cfg, load_policy(Path(d) / "chaser_current.npz"), executor, zigzag_episodes, sine_episodes)
+            print(f"| {Path(d).name} | {p['zigzag_catches']:.2f} +- {p['zigzag_catches_se']:.2f} "
+                  f"| {p['zigzag_fall_rate']:.0f} | {p['sine_catch_rate']:.0f} / {p['sine_fall_rate']:.0f} "
+                  f"| {p['sine_speed']:.2f} |", flush=True)  # fmt: skip
 
 
 def _json(x: Any) -> Any:
