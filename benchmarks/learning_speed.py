@@ -61,11 +61,14 @@ def milestone_eval(trainer: CMAESTrainer, zigzag_episodes: int, sine_episodes: i
     return milestone_tests(trainer.cfg, trainer.chaser_policy(), trainer.executor, zigzag_episodes, sine_episodes)
 
 
-def milestone_tests(cfg: CMAESConfig, chaser: Any, executor: Any, zigzag_episodes: int, sine_episodes: int) -> dict:
-    """The milestone tests of ``chaser`` (trained with ``cfg``) on the held-out seeds."""
+def milestone_tests(cfg: CMAESConfig, chaser: Any, executor: Any, zigzag_episodes: int, sine_episodes: int,
+                    trained_physics: bool = False) -> dict:  # fmt: skip
+    """The milestone tests of ``chaser`` (trained with ``cfg``) on the held-out seeds, in the default
+    physics (``trained_physics``: in the solver iterations it trained with)."""
+    physics = {} if trained_physics else DEFAULT_PHYSICS
     zig_kw = dict(cfg.env_kwargs("static_zigzag", "chase"), max_steps=EPISODE_SIM_STEPS // cfg.action_repeat,
-                  **DEFAULT_PHYSICS)  # fmt: skip
-    sine_kw = dict(cfg.env_kwargs("sine", "chase"), max_steps=10_000 // cfg.action_repeat, **DEFAULT_PHYSICS)
+                  **physics)  # fmt: skip
+    sine_kw = dict(cfg.env_kwargs("sine", "chase"), max_steps=10_000 // cfg.action_repeat, **physics)
     zig = executor.map(evaluation_tasks(zig_kw, chaser, None, zigzag_episodes, ZIGZAG_SEED))
     sine = executor.map(evaluation_tasks(sine_kw, chaser, None, sine_episodes, SINE_SEED))
     no_fall = [e.fall_step is None for e in zig]
@@ -229,9 +232,11 @@ def main() -> None:
     parser.add_argument("--retest", nargs="+", metavar="RUN_DIR",
                         help="train nothing: test the last CMA mean of these runs' folders (chaser_current.npz) "
                              "again, with --zigzag-episodes / --sine-episodes episodes")  # fmt: skip
+    parser.add_argument("--trained-physics", action="store_true",
+                        help="with --retest: test in each run's own solver iterations, not the default")  # fmt: skip
     args = parser.parse_args()
     if args.retest:
-        retest(args.retest, args.zigzag_episodes, args.sine_episodes, args.workers)
+        retest(args.retest, args.zigzag_episodes, args.sine_episodes, args.workers, args.trained_physics)
         return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -262,7 +267,8 @@ def main() -> None:
     print(f"\n{out / 'learning_speed.json'}, {out / 'learning_speed.png'}")
 
 
-def retest(run_dirs: list[str], zigzag_episodes: int, sine_episodes: int, workers: int) -> None:
+def retest(run_dirs: list[str], zigzag_episodes: int, sine_episodes: int, workers: int,
+           trained_physics: bool = False) -> None:  # fmt: skip
     """One row per run folder: its last CMA mean on more held-out seeds than the runs' own tests
     (10 zigzag episodes per point, where one fall is 10 points)."""
     from chase_escape.executors import make_executor
@@ -275,8 +281,10 @@ def retest(run_dirs: list[str], zigzag_episodes: int, sine_episodes: int, worker
     with make_executor("pool", workers=workers) as executor:
         for d in run_dirs:
             _, cfg = read_run(d)
-            p = milestone_tests(cfg, load_policy(Path(d) / "chaser_current.npz"), executor, zigzag_episodes, sine_episodes)
-            print(f"| {Path(d).name} | {p['zigzag_catches']:.2f} +- {p['zigzag_catches_se']:.2f} "
+            chaser = load_policy(Path(d) / "chaser_current.npz")
+            p = milestone_tests(cfg, chaser, executor, zigzag_episodes, sine_episodes, trained_physics)
+            solver = cfg.solver_iterations if trained_physics else DEFAULT_PHYSICS["num_solver_iterations"]
+            print(f"| {Path(d).name} (solver {solver}) | {p['zigzag_catches']:.2f} +- {p['zigzag_catches_se']:.2f} "
                   f"| {p['zigzag_fall_rate']:.0f} | {p['sine_catch_rate']:.0f} / {p['sine_fall_rate']:.0f} "
                   f"| {p['sine_speed']:.2f} |", flush=True)  # fmt: skip
 

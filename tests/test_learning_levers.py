@@ -340,7 +340,7 @@ def test_learning_speed_budget_in_simulation_steps(tmp_path):
                              str(tmp_path / "ar2_seed0"), "--zigzag-episodes", "2", "--sine-episodes", "2",
                              "--workers", "1"], capture_output=True, text=True, timeout=300)  # fmt: skip
     assert retest.returncode == 0, retest.stderr[-3000:]
-    rows = {line.split("|")[1].strip(): line.split("|")[2:5] for line in retest.stdout.splitlines()
+    rows = {line.split("|")[1].split(" (")[0].strip(): line.split("|")[2:5] for line in retest.stdout.splitlines()
             if line.startswith("| plain") or line.startswith("| ar2")}  # fmt: skip
     for r in (plain, ar2):
         last = r["points"][-1]
