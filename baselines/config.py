@@ -91,22 +91,30 @@ class EnvConfig(ConfigMixin):
     )
     action_repeat: int = _f(1, ENV_HELP["action_repeat"])
     solver_iterations: int = _f(50, "PyBullet solver iterations (PyBullet's default 50)")
+    progress_discount: str = _f(
+        "paper",
+        "Eq. 1's heading discount e^-|theta|: paper (on every distance change) or gains (on gains only, "
+        "a loss counted in full; not in the paper)",
+    )
 
     def env_keywords(self, **extra: Any) -> dict[str, Any]:
         """The env keywords of these fields, plus ``extra`` (``scenario``, ``mode``)."""
         return {"chaser": self.chaser, **extra, "max_steps": self.max_steps, "d_min": self.d_min,
                 "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight, "fall_penalty": self.fall_penalty,
                 "fall_time_penalty": self.fall_time_penalty, "action_repeat": self.action_repeat,
-                "num_solver_iterations": self.solver_iterations}  # fmt: skip
+                "num_solver_iterations": self.solver_iterations,
+                "progress_discount": self.progress_discount}  # fmt: skip
 
     def check_env(self) -> None:
         """The env fields' ranges (called from each trainer config's ``__post_init__``)."""
+        from chase_escape.rewards import check_progress_discount
         from chase_escape.robots import CHASERS
 
         if self.chaser not in CHASERS:
             raise ValueError(f"chaser: expected one of {sorted(CHASERS)}, got {self.chaser!r}")
         self.check_minimums({"max_steps": 1, "action_repeat": 1, "solver_iterations": 1, "fall_penalty": 0,
                              "fall_time_penalty": 0}, positive=("d_min",))  # fmt: skip
+        check_progress_discount(self.progress_discount)
 
 
 @dataclass(frozen=True)

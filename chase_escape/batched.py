@@ -32,6 +32,7 @@ import numpy as np
 from .bounds import observation_bounds
 from .geometry import Pose2D
 from .records import CHASER, ESCAPEE
+from .rewards import check_progress_discount
 from .robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
 from .scenarios import Sine, scenario_config
 from .world import SIM_TIMESTEP
@@ -75,6 +76,7 @@ class BatchedGame:
         escapee: DotBotConfig = DotBotConfig(),
         num_solver_iterations: int = 50,  # accepted for keyword compatibility: nothing is simulated
         fall_time_penalty: float = 0.0,
+        progress_discount: str = "paper",
     ) -> None:
         self.chaser_config = chaser_config(chaser)
         if not isinstance(self.chaser_config, KINEMATIC_CHASERS):
@@ -92,6 +94,7 @@ class BatchedGame:
         self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
         self.mode = mode
         self.fall_penalty, self.fall_time_penalty = float(fall_penalty), float(fall_time_penalty)
+        self.progress_discount = check_progress_discount(progress_discount)
         self.action_repeat = int(action_repeat)
         self.dt = SIM_TIMESTEP * self.action_repeat
         self.escapee_config = escapee
@@ -198,6 +201,8 @@ class BatchedGame:
         if not everyone:
             caught &= act
         progress = np.exp(-np.abs(heading_error)) * (self.d_prev - d)
+        if self.progress_discount == "gains":  # a loss counts in full (chase_escape.rewards)
+            progress = np.where(self.d_prev - d < 0, self.d_prev - d, progress)
         catch = np.where(caught, self.catch_bonus, 0.0)
         pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
         fall_cost = self.fall_penalty

@@ -71,6 +71,8 @@ class ChaseEscapeEnv(ParallelEnv):
         render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (GUI).
         render_size: ``(width, height)`` of rgb_array frames.
         num_solver_iterations: PyBullet solver iterations (PyBullet's default 50).
+        progress_discount: ``"paper"`` (Eq. 1: the heading discount on every distance change) or
+            ``"gains"`` (on gains only; a loss counts in full. Not in the paper).
     """
 
     metadata = {
@@ -96,6 +98,7 @@ class ChaseEscapeEnv(ParallelEnv):
         render_size: tuple[int, int] = (320, 240),
         num_solver_iterations: int = 50,
         fall_time_penalty: float = 0.0,
+        progress_discount: str = "paper",
     ) -> None:
         self._keywords = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
         if mode not in MODES:
@@ -118,7 +121,7 @@ class ChaseEscapeEnv(ParallelEnv):
             self.chaser_config, self.scenario, mode, max_steps if max_steps is not None else self.scenario.max_steps,
             self.default_d_min, catch_bonus, pose_weight, fall_penalty, int(action_repeat), escapee,
             fall_time_penalty, gui=render_mode == "human", num_solver_iterations=num_solver_iterations,
-            visuals=render_mode is not None,
+            visuals=render_mode is not None, progress_discount=progress_discount,
         )  # fmt: skip
         g = self.game
         self.mode, self.max_steps, self.dt, self.action_repeat = g.mode, g.max_steps, g.dt, g.action_repeat

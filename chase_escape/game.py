@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .geometry import Pose2D, wrap_angle
-from .rewards import chaser_reward, escapee_reward
+from .rewards import chaser_reward, check_progress_discount, escapee_reward
 from .robots import DotBot, DotBotConfig
 from .scenarios import ScenarioConfig
 from .world import SIM_TIMESTEP, SPHERE, World
@@ -100,6 +100,7 @@ class ChaseEscapeGame:
         escapee: the dot-bot's numbers.
         gui: open PyBullet's GUI instead of a headless client.
         num_solver_iterations: PyBullet solver iterations.
+        progress_discount: as :class:`chase_escape.env.ChaseEscapeEnv`.
         visuals: load the robot's visual meshes (needed only to render).
     """
 
@@ -119,6 +120,7 @@ class ChaseEscapeGame:
         gui: bool = False,
         num_solver_iterations: int = 50,
         visuals: bool = True,
+        progress_discount: str = "paper",
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -126,6 +128,7 @@ class ChaseEscapeGame:
         self.d_min = float(d_min)
         self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
         self.fall_penalty, self.fall_time_penalty = float(fall_penalty), float(fall_time_penalty)
+        self.progress_discount = check_progress_discount(progress_discount)
         self.action_repeat = int(action_repeat)
         self.dt = SIM_TIMESTEP * self.action_repeat
         self.world = World(gui=gui, num_solver_iterations=num_solver_iterations)
@@ -184,7 +187,7 @@ class ChaseEscapeGame:
         r_chaser, chaser_terms = chaser_reward(
             self._d_prev, d, heading_error, caught,
             self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
-            fell and not self._has_fallen, fall_cost,
+            fell and not self._has_fallen, fall_cost, self.progress_discount,
         )  # fmt: skip
         self._has_fallen = self._has_fallen or fell
         r_escapee, escapee_terms = escapee_reward(self._d_prev, d)

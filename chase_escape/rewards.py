@@ -16,12 +16,27 @@ short in ``"chase"`` mode, where a fall ends the episode (0 in ``"escape"`` mode
 escapee faster than the chaser every remaining second loses up to its speed in progress reward,
 so with ``w_rest`` >= that speed (m/s) falling can never pay better than standing still.
 
+Not in the paper either, off by default (``progress_discount="paper"``): with
+``progress_discount="gains"`` the heading discount ``e^{-|theta|}`` applies to gains in distance
+only, and a loss ``d_t > d_{t-1}`` counts in full. As written, Eq. 1 discounts losses too, so
+while a target pulls away, facing away from it (a larger ``|theta|``) shrinks the penalty: against
+escapees faster than the chaser, the paper's term pays for not aiming (docs/results.md).
+
 Escapee: ``r = d_t - d_{t-1}``. Distances are horizontal, base to dot-bot.
 """
 
 from __future__ import annotations
 
 import math
+
+#: how Eq. 1's heading discount applies: "paper" (to every distance change) or "gains" (losses in full)
+PROGRESS_DISCOUNTS = ("paper", "gains")
+
+
+def check_progress_discount(value: str) -> str:
+    if value not in PROGRESS_DISCOUNTS:
+        raise ValueError(f"progress_discount: expected one of {PROGRESS_DISCOUNTS}, got {value!r}")
+    return value
 
 
 def chaser_reward(
@@ -34,12 +49,14 @@ def chaser_reward(
     pose_weight: float,
     fell: bool = False,
     fall_penalty: float = 0.0,
+    progress_discount: str = "paper",
 ) -> tuple[float, dict[str, float]]:
     """Eq. 1 without the symmetry term, plus the optional fall term (``fell``: the chaser falls at
     this step for the first time): ``(total, {"reward_progress", "reward_catch", "reward_pose",
-    "reward_fall"})``."""
+    "reward_fall"})``. ``progress_discount="gains"``: a distance loss is not discounted."""
+    gain = d_prev - d
     terms = {
-        "reward_progress": math.exp(-abs(heading_error)) * (d_prev - d),
+        "reward_progress": gain if progress_discount == "gains" and gain < 0 else math.exp(-abs(heading_error)) * gain,
         "reward_catch": catch_bonus if caught else 0.0,
         "reward_pose": -pose_weight * pose_deviation,
         "reward_fall": -fall_penalty if fell else 0.0,

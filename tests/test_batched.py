@@ -48,10 +48,12 @@ def _assert_same(single, batch):
             np.testing.assert_allclose(b.obs_stats[2], a.obs_stats[2], atol=RETURN_TOLERANCE)
 
 
-@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
+@pytest.mark.parametrize("scenario", [*sorted(SCENARIOS), "learned-gains"])
 def test_batch_equals_single_env_episode_by_episode(scenario):
     rng = np.random.default_rng(1)
     kw = {"chaser": "unicycle", "scenario": scenario, "max_steps": 1500 if scenario == "sine" else 1000}
+    if scenario == "learned-gains":  # the heading discount on gains only (chase_escape.rewards)
+        kw.update(scenario="learned", progress_discount="gains")
     chasers, escapees = _mixed_population(12, rng)
     seeds = list(range(40, 52))
     options = [{"d_min": 0.5 + 0.1 * (i % 3)} for i in range(12)]
@@ -60,6 +62,10 @@ def test_batch_equals_single_env_episode_by_episode(scenario):
               for c, e, s, o in zip(chasers, escapees, seeds, options)]  # fmt: skip
     batch = rollout_batch(kw, chasers, escapees, seeds, options, symmetry_weight=0.01, obs_stats=True)
     _assert_same(single, batch)
+    if scenario == "learned-gains":  # the option changes the returns, not the episodes
+        paper = rollout_batch(dict(kw, progress_discount="paper"), chasers, escapees, seeds, options)
+        assert [e.length for e in paper] == [e.length for e in batch]
+        assert sum(p.returns["chaser_0"] > b.returns["chaser_0"] + 1e-6 for p, b in zip(paper, batch)) >= 3
     lengths = {e.length for e in single}
     if scenario == "sine":  # catches and escapes end episodes at different steps within the batch
         assert len(lengths) > 3 and {e.end_reason.split(" at ")[0] for e in single} >= {

@@ -26,6 +26,29 @@ def test_chaser_reward_terms():
     assert caught_terms["reward_catch"] == 1.5
 
 
+def test_progress_discount_gains_counts_a_distance_loss_in_full():
+    for discount in ("paper", "gains"):  # a gain is discounted either way
+        _, terms = chaser_reward(2.0, 1.9, 1.2, False, 0.0, 1.0, 0.0, progress_discount=discount)
+        assert terms["reward_progress"] == pytest.approx(math.exp(-1.2) * 0.1)
+    # the target pulls away by 0.3 while the chaser faces 1.2 rad off it: Eq. 1 charges e^-1.2 of it
+    _, paper = chaser_reward(2.0, 2.3, 1.2, False, 0.0, 1.0, 0.0)
+    _, gains = chaser_reward(2.0, 2.3, 1.2, False, 0.0, 1.0, 0.0, progress_discount="gains")
+    assert paper["reward_progress"] == pytest.approx(-math.exp(-1.2) * 0.3)
+    assert gains["reward_progress"] == pytest.approx(-0.3)
+
+
+def test_env_progress_discount_gains_on_a_hand_built_state(make_env):
+    env = make_env(chaser="unicycle", scenario="cone", progress_discount="gains")
+    env.reset(seed=0)
+    env.game.place_escapee(Pose2D(-3.0, 4.0, 0.0))  # behind-left: full speed along +x moves away
+    _, rew, _, _, info = env.step({"chaser_0": np.array([1.0, 0.0]), **STILL})
+    d = math.hypot(-3.0 - 0.006, 4.0)
+    assert d > 5.0 and info["chaser_0"]["heading_error"] == pytest.approx(math.atan2(4.0, -3.006))
+    assert rew["chaser_0"] == pytest.approx(5.0 - d)  # no e^-|theta|: a loss counts in full
+    with pytest.raises(ValueError, match="progress_discount"):
+        make_env(chaser="unicycle", progress_discount="losses")
+
+
 def test_escapee_reward():
     total, terms = escapee_reward(d_prev=2.0, d=2.25)
     assert total == terms["reward_distance"] == pytest.approx(0.25)
