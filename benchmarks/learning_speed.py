@@ -230,8 +230,9 @@ def main() -> None:
     parser.add_argument("--from", dest="saved", nargs="+", metavar="JSON",
                         help="train nothing: one table and plot of these saved learning_speed.json files")  # fmt: skip
     parser.add_argument("--retest", nargs="+", metavar="RUN_DIR",
-                        help="train nothing: test the last CMA mean of these runs' folders (chaser_current.npz) "
-                             "again, with --zigzag-episodes / --sine-episodes episodes")  # fmt: skip
+                        help="train nothing: test the last CMA mean of these runs' folders (chaser_current.npz, "
+                             "or a policy file in the folder) again, with --zigzag-episodes / --sine-episodes "
+                             "episodes")  # fmt: skip
     parser.add_argument("--trained-physics", action="store_true",
                         help="with --retest: test in each run's own solver iterations, not the default")  # fmt: skip
     args = parser.parse_args()
@@ -269,8 +270,9 @@ def main() -> None:
 
 def retest(run_dirs: list[str], zigzag_episodes: int, sine_episodes: int, workers: int,
            trained_physics: bool = False) -> None:  # fmt: skip
-    """One row per run folder: its last CMA mean on more held-out seeds than the runs' own tests
-    (10 zigzag episodes per point, where one fall is 10 points)."""
+    """One row per run folder: its last CMA mean (``chaser_current.npz``; or a policy file of the
+    folder, e.g. ``RUN/chaser_gen1.npz``) on more held-out seeds than the runs' own tests (10 zigzag
+    episodes per point, where one fall is 10 points)."""
     from chase_escape.executors import make_executor
     from chase_escape.policies import load_policy
     from chase_escape_baselines.algorithms import read_run
@@ -279,12 +281,14 @@ def retest(run_dirs: list[str], zigzag_episodes: int, sine_episodes: int, worker
           f"| sine catch % / fell % ({sine_episodes} curves) | sine speed m/s |")  # fmt: skip
     print("|---|---|---|---|---|")
     with make_executor("pool", workers=workers) as executor:
-        for d in run_dirs:
+        for d in map(Path, run_dirs):
+            policy_file, d = (d, d.parent) if d.suffix == ".npz" else (d / "chaser_current.npz", d)
             _, cfg = read_run(d)
-            chaser = load_policy(Path(d) / "chaser_current.npz")
+            chaser = load_policy(policy_file)
             p = milestone_tests(cfg, chaser, executor, zigzag_episodes, sine_episodes, trained_physics)
             solver = cfg.solver_iterations if trained_physics else DEFAULT_PHYSICS["num_solver_iterations"]
-            print(f"| {Path(d).name} (solver {solver}) | {p['zigzag_catches']:.2f} +- {p['zigzag_catches_se']:.2f} "
+            name = d.name if policy_file.name == "chaser_current.npz" else f"{d.name}/{policy_file.name}"
+            print(f"| {name} (solver {solver}) | {p['zigzag_catches']:.2f} +- {p['zigzag_catches_se']:.2f} "
                   f"| {p['zigzag_fall_rate']:.0f} | {p['sine_catch_rate']:.0f} / {p['sine_fall_rate']:.0f} "
                   f"| {p['sine_speed']:.2f} |", flush=True)  # fmt: skip
 

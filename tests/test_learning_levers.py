@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import pickle
+import shutil
 
 import numpy as np
 import pytest
@@ -336,9 +337,11 @@ def test_learning_speed_budget_in_simulation_steps(tmp_path):
     # at action_repeat 2 an episode of 200 policy steps is 400 simulation steps: half the iterations
     assert ar2["points"][-1]["steps"] * 2 >= 6000 > (ar2["points"][-1]["steps"] - 2400) * 2
     # --retest: the last mean again from its folder, with the run's own episode counts, gives its last test
+    shutil.copy(tmp_path / "ar2_seed0" / "chaser_current.npz", tmp_path / "ar2_seed0" / "copy.npz")
     retest = subprocess.run([sys.executable, str(script), "--retest", str(tmp_path / "plain_seed0"),
-                             str(tmp_path / "ar2_seed0"), "--zigzag-episodes", "2", "--sine-episodes", "2",
-                             "--workers", "1"], capture_output=True, text=True, timeout=300)  # fmt: skip
+                             str(tmp_path / "ar2_seed0"), str(tmp_path / "ar2_seed0" / "copy.npz"),
+                             "--zigzag-episodes", "2", "--sine-episodes", "2", "--workers", "1"],
+                            capture_output=True, text=True, timeout=300)  # fmt: skip
     assert retest.returncode == 0, retest.stderr[-3000:]
     rows = {line.split("|")[1].split(" (")[0].strip(): line.split("|")[2:5] for line in retest.stdout.splitlines()
             if line.startswith("| plain") or line.startswith("| ar2")}  # fmt: skip
@@ -348,3 +351,4 @@ def test_learning_speed_budget_in_simulation_steps(tmp_path):
         assert float(catches.split("+-")[0]) == round(last["zigzag_catches"], 2)
         assert float(fell) == round(last["zigzag_fall_rate"])
         assert sine.strip() == f"{last['sine_catch_rate']:.0f} / {last['sine_fall_rate']:.0f}"
+    assert rows["ar2_seed0/copy.npz"] == rows["ar2_seed0"]  # a policy file of the folder, by its path
