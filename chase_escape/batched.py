@@ -200,9 +200,10 @@ class BatchedGame:
         caught = d <= self.d_min
         if not everyone:
             caught &= act
-        progress = np.exp(-np.abs(heading_error)) * (self.d_prev - d)
+        gain = self.d_prev - d
+        progress = np.exp(-np.abs(heading_error)) * gain
         if self.progress_discount == "gains":  # a loss counts in full (chase_escape.rewards)
-            progress = np.where(self.d_prev - d < 0, self.d_prev - d, progress)
+            progress = np.where(gain < 0, gain, progress)
         catch = np.where(caught, self.catch_bonus, 0.0)
         pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
         fall_cost = self.fall_penalty
