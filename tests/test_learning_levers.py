@@ -352,3 +352,33 @@ def test_learning_speed_budget_in_simulation_steps(tmp_path):
         assert float(fell) == round(last["zigzag_fall_rate"])
         assert sine.strip() == f"{last['sine_catch_rate']:.0f} / {last['sine_fall_rate']:.0f}"
     assert rows["ar2_seed0/copy.npz"] == rows["ar2_seed0"]  # a policy file of the folder, by its path
+
+
+def test_learning_speed_tests_run_the_default_physics_unless_asked_for_the_trained_one():
+    """The transfer check: a chaser trained with 10 solver iterations is tested in PyBullet's 50
+    (``--trained-physics``: in its own 10), on real Laikago episodes."""
+    import importlib.util
+    from pathlib import Path
+
+    from chase_escape.executors import SerialExecutor
+    from chase_escape.robots import chaser_dims
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "learning_speed.py"
+    spec = importlib.util.spec_from_file_location("learning_speed", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+
+    class Recording(SerialExecutor):  # the real serial executor, noting which physics each episode ran
+        def __init__(self):
+            self.solvers = []
+
+        def map(self, tasks):
+            self.solvers += [t.env_kwargs["num_solver_iterations"] for t in tasks]
+            return super().map(tasks)
+
+    cfg = preset("small", solver_iterations=10)
+    chaser = MLPPolicy(*chaser_dims("laikago"), cfg.hidden)  # zero weights: the reference pose
+    for trained, expected in ((False, 50), (True, 10)):
+        executor = Recording()
+        bench.milestone_tests(cfg, chaser, executor, 1, 1, trained_physics=trained)
+        assert executor.solvers == [expected, expected]  # one zigzag and one sine episode
