@@ -130,6 +130,8 @@ def _eval(args: argparse.Namespace) -> int:
         results = _baselines().report.evaluate_run(args.run, args.episodes, seed=args.seed)
         for name, summary in results.items():
             print(f"-- {name}\n{format_summary(summary)}")
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=1))
         return 0
     policy = args.chaser_policy
     action_repeat = args.action_repeat
@@ -254,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
     ev.add_argument("--workers", type=int, default=2)
-    ev.add_argument("--json", help="write the summary and per-episode results here")
+    ev.add_argument("--json", help="write the summary and per-episode results here (with --run: each set's summary)")
     ev.add_argument("--run", help="evaluate this training run's chaser against its ensemble and held-out set")
     ev.set_defaults(func=_eval)
 

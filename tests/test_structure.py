@@ -128,9 +128,14 @@ def test_eval_run_works_on_every_algorithms_run(tmp_path, capsys, algo):
     out = tmp_path / algo
     _train_tiny(algo, out)
     capsys.readouterr()
-    assert cli.main(["eval", "--run", str(out), "--episodes", "2"]) == 0
+    report = tmp_path / f"{algo}.json"
+    assert cli.main(["eval", "--run", str(out), "--episodes", "2", "--json", str(report)]) == 0
     text = capsys.readouterr().out
     assert text.startswith("-- ") and "catch" in text
+    # --json keeps each printed set's summary
+    summaries = json.loads(report.read_text())
+    assert sorted(summaries) == sorted(line[3:] for line in text.splitlines() if line.startswith("-- "))
+    assert all(summary["episodes"] == 2 for summary in summaries.values())
     run = json.loads((out / "run.json").read_text())
     assert run["algo"] == algo
     # one run-folder owner: the same metric names for every trainer, in metrics.jsonl and TensorBoard
