@@ -218,15 +218,19 @@ def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_ret
     assert tables["diagonal"] == {"Cone": "pi_cone", "Circular": "pi_circular", "Zigzag": "pi_zigzag",
                                   "Adversary": "pi_adversary"}  # fmt: skip
     assert (tmp_path / "tables" / "sine_trajectories.png").exists()
+
+    def checkpoint_times():
+        return {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")}
+
     # the later calls go through train_all, reproduce's training half (the tables would only be
     # recomputed from the same chasers; above they ran once)
-    before = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")}
+    before = checkpoint_times()
     reproduce.train_all(tmp_path, "agile", overrides=tiny)
-    assert {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")} == before
+    assert checkpoint_times() == before
     assert json.loads((tmp_path / "reproduce.json").read_text())["runs"] == status["runs"]
     # another config would mix budgets in one folder: refused, naming the field, before any training
     with pytest.raises(ValueError, match="max_steps: 100 there, 120 now"):
         reproduce.train_all(tmp_path, "agile", overrides=[*tiny, "max_steps=120"])
     # where the episodes run is not part of the budget
     reproduce.train_all(tmp_path, "agile", overrides=[*tiny[:-1], "executor=pool", "workers=1"])
-    assert {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")} == before
+    assert checkpoint_times() == before
