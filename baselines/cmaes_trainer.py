@@ -108,10 +108,10 @@ class CMAESTrainer:
     def _chaser(self, params: np.ndarray | None) -> MLPPolicy | GaitPolicy:
         """A chaser of the configured class (``params=None``: all zeros)."""
         c = self.cfg
-        meta = {"robot": c.chaser, "role": "chaser", "d_min": c.d_min, "algo": self.algo,
-                "action_repeat": c.action_repeat}  # fmt: skip
+        meta = {**c.robot_metadata(), "role": "chaser", "d_min": c.d_min, "algo": self.algo}
         if c.policy in ("gait", "foot-gait"):
-            generator = FootTrotGenerator() if c.policy == "foot-gait" else TrotGenerator()
+            # the foot trot's joint angles are in action units: the same scale as the robot's
+            generator = FootTrotGenerator(action_scale=c.action_scale) if c.policy == "foot-gait" else TrotGenerator()
             policy = GaitPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta, SIM_TIMESTEP * c.action_repeat,
                                 generator)  # fmt: skip
         else:

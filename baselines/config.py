@@ -90,6 +90,9 @@ class EnvConfig(ConfigMixin):
         0.0, "also subtracted at that fall, per second of episode it cuts short (chase mode; not in the paper: 0)"
     )
     action_repeat: int = _f(1, ENV_HELP["action_repeat"])
+    action_scale: float = _f(
+        0.5, "the Laikago's desired-angle offset per action unit (rad): q_des = q_ref + action_scale a"
+    )
     solver_iterations: int = _f(50, "PyBullet solver iterations (PyBullet's default 50)")
     progress_discount: str = _f(
         "paper",
@@ -99,11 +102,24 @@ class EnvConfig(ConfigMixin):
 
     def env_keywords(self, **extra: Any) -> dict[str, Any]:
         """The env keywords of these fields, plus ``extra`` (``scenario``, ``mode``)."""
-        return {"chaser": self.chaser, **extra, "max_steps": self.max_steps, "d_min": self.d_min,
+        return {"chaser": self.chaser_spec(), **extra, "max_steps": self.max_steps, "d_min": self.d_min,
                 "catch_bonus": self.catch_bonus, "pose_weight": self.pose_weight, "fall_penalty": self.fall_penalty,
                 "fall_time_penalty": self.fall_time_penalty, "action_repeat": self.action_repeat,
                 "num_solver_iterations": self.solver_iterations,
                 "progress_discount": self.progress_discount}  # fmt: skip
+
+    def chaser_spec(self) -> Any:
+        """The env's ``chaser`` keyword: the robot's name, or a ``LaikagoConfig`` with ``action_scale``."""
+        from chase_escape.robots import chaser_spec
+
+        return chaser_spec(self.chaser, self.action_scale)
+
+    def robot_metadata(self) -> dict[str, Any]:
+        """What a saved chaser policy records of its robot, so that evaluations rebuild the same one."""
+        meta = {"robot": self.chaser, "action_repeat": self.action_repeat}
+        if self.chaser == "laikago":
+            meta["action_scale"] = self.action_scale
+        return meta
 
     def check_env(self) -> None:
         """The env fields' ranges (called from each trainer config's ``__post_init__``)."""
@@ -113,7 +129,8 @@ class EnvConfig(ConfigMixin):
         if self.chaser not in CHASERS:
             raise ValueError(f"chaser: expected one of {sorted(CHASERS)}, got {self.chaser!r}")
         self.check_minimums({"max_steps": 1, "action_repeat": 1, "solver_iterations": 1, "fall_penalty": 0,
-                             "fall_time_penalty": 0}, positive=("d_min",))  # fmt: skip
+                             "fall_time_penalty": 0}, positive=("d_min", "action_scale"))  # fmt: skip
+        self.chaser_spec()  # action_scale on a robot other than the Laikago
         check_progress_discount(self.progress_discount)
 
 

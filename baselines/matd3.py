@@ -142,9 +142,8 @@ class MATD3Trainer:
     # --- policies ------------------------------------------------------------------------------
     def policies(self) -> dict[str, Any]:
         nets = self.state.learner.nets
-        out = {"chaser": actor_to_policy(nets[CHASER].actor, {"robot": self.cfg.chaser, "role": "chaser",
-                                                               "algo": self.algo,
-                                                               "action_repeat": self.cfg.action_repeat})}  # fmt: skip
+        meta = {**self.cfg.robot_metadata(), "role": "chaser", "algo": self.algo}
+        out = {"chaser": actor_to_policy(nets[CHASER].actor, meta)}
         if ESCAPEE in nets:
             out["escapee"] = actor_to_policy(
                 nets[ESCAPEE].actor, {"robot": "dotbot", "role": "escapee", "algo": self.algo}

@@ -35,7 +35,7 @@ import numpy as np
 from chase_escape.checkpoint import atomic_write_bytes
 from chase_escape.evaluation import evaluation_tasks
 from chase_escape.metrics import summarize
-from chase_escape.robots import CHASERS, KINEMATIC_CHASERS
+from chase_escape.robots import CHASERS, KINEMATIC_CHASERS, chaser_spec
 from chase_escape.scenarios import scenario_config
 
 #: Table I's columns: the training environments, by the name of their scenario
@@ -60,10 +60,12 @@ class ChaserEntry:
     robot: str | None
     action_repeat: int = 1
     source: str = ""
+    action_scale: float | None = None  # the Laikago's, where the policy was trained with it
 
     def env_kwargs(self, scenario: str, robot: str) -> dict[str, Any]:
         steps = scenario_config(scenario).max_steps
-        return {"chaser": robot, "scenario": scenario, "action_repeat": self.action_repeat,
+        chaser = chaser_spec(robot, self.action_scale if robot == self.robot else None)
+        return {"chaser": chaser, "scenario": scenario, "action_repeat": self.action_repeat,
                 "max_steps": max(1, steps // self.action_repeat)}  # fmt: skip
 
 
@@ -90,7 +92,7 @@ def chaser_entry(item: str) -> ChaserEntry:
     policy = load_policy(path, role="chaser")
     meta = policy.metadata
     return ChaserEntry(label or path.parent.name, f"mlp:{path}", meta.get("robot"),
-                       int(meta.get("action_repeat", 1)), str(path))  # fmt: skip
+                       int(meta.get("action_repeat", 1)), str(path), meta.get("action_scale"))  # fmt: skip
 
 
 def table_robot(chasers: Sequence[ChaserEntry], robot: str | None = None) -> str:

@@ -115,7 +115,7 @@ class SB3Trainer:
         return float(sum(r["seconds"] for r in self.log))
 
     def policies(self) -> dict[str, Any]:
-        meta = {"robot": self.cfg.chaser, "role": "chaser", "algo": self.algo, "action_repeat": self.cfg.action_repeat}
+        meta = {**self.cfg.robot_metadata(), "role": "chaser", "algo": self.algo}
         return {"chaser": export_chaser(self.model, self.algo, meta)}
 
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:

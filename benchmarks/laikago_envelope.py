@@ -45,13 +45,14 @@ def track(chaser: str, scenario: str, seed: int, max_seconds: float) -> dict[str
     """One episode's planar track of the base (x, y, yaw per policy step) and how it ended."""
     from chase_escape.env import ChaseEscapeEnv
     from chase_escape.policies import load_policy
+    from chase_escape.robots import policy_chaser
     from chase_escape.rollout import play
 
     policy = load_policy(chaser, role="chaser")
     repeat = int(policy.metadata.get("action_repeat", 1))
     escapee = "flee" if scenario == "learned" else None
-    env = ChaseEscapeEnv(chaser="laikago", scenario=scenario, mode="chase", action_repeat=repeat,
-                         max_steps=int(max_seconds / (0.002 * repeat)))  # fmt: skip
+    env = ChaseEscapeEnv(chaser=policy_chaser("laikago", policy.metadata), scenario=scenario, mode="chase",
+                         action_repeat=repeat, max_steps=int(max_seconds / (0.002 * repeat)))  # fmt: skip
     poses, fell = [], False
     try:
         for t in play(env, policy, escapee, seed=seed):

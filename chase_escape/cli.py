@@ -133,15 +133,17 @@ def _eval(args: argparse.Namespace) -> int:
         if args.json:
             Path(args.json).write_text(json.dumps(results, indent=1))
         return 0
-    policy = args.chaser_policy
+    policy, chaser = args.chaser_policy, args.chaser
     action_repeat = args.action_repeat
     if policy not in list_chasers():
         from .policies import load_policy
+        from .robots import policy_chaser
 
         loaded = load_policy(policy, role="chaser")
         action_repeat = action_repeat or int(loaded.metadata.get("action_repeat", 1))
+        chaser = policy_chaser(args.chaser, loaded.metadata)  # the robot it was trained on (its action_scale)
         policy = f"mlp:{policy}"
-    env_kwargs = {"chaser": args.chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps,
+    env_kwargs = {"chaser": chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps,
                   "action_repeat": action_repeat or 1}  # fmt: skip
     executor = make_executor(args.executor, workers=args.workers)
     try:

@@ -1,9 +1,10 @@
 """The learning-speed options, each exactly: observation normalisation, mirrored sampling, the CMA
-mean's learning rate, action repeat, the episode-length curriculum, the gait prior (PMTG), and exact
-resume with all of them."""
+mean's learning rate, action repeat, the Laikago's action scale, the episode-length curriculum, the
+gait prior (PMTG), and exact resume with all of them."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import pickle
@@ -154,6 +155,50 @@ def test_action_repeat_holds_the_command_for_its_simulation_steps(make_env):
     np.testing.assert_array_equal(held.state()[:-1], fine.state()[:-1])  # all but the step counter
 
 
+# --- the Laikago's action scale -----------------------------------------------------------------
+def test_action_scale_sets_the_desired_angles_and_travels_with_the_saved_policy(tmp_path, make_env):
+    from chase_escape import cli
+    from chase_escape.evaluation import evaluate
+    from chase_escape.robots import LaikagoConfig, policy_chaser
+
+    assert CMAESConfig().env_kwargs("static_zigzag", "chase")["chaser"] == "laikago"  # runs from before: a name
+    cfg = CMAESConfig(action_scale=0.8, generations=1, chase_iterations=(1,), chaser_popsize=2, chase_rollouts=1,
+                      max_steps=5, symmetry_weight=0.0, eval_every=10, eval_episodes=1, executor="serial")  # fmt: skip
+    kw = cfg.env_kwargs("static_zigzag", "chase")
+    assert kw["chaser"] == LaikagoConfig(action_scale=0.8)
+    a = np.linspace(-0.2, 0.2, 12)  # small enough that no joint limit clips q_des
+    env = make_env(chaser=kw["chaser"], scenario="static_zigzag")
+    np.testing.assert_allclose(env.chaser.desired_angles(a), REFERENCE_POSE + 0.8 * a, rtol=0, atol=1e-12)
+
+    trainer = make_algorithm("cmaes-zigzag", cfg, tmp_path / "run")
+    assert trainer.train() is True
+    trainer.close()
+    path = tmp_path / "run" / "chaser.npz"
+    meta = load_policy(path).metadata
+    assert meta["action_scale"] == 0.8 and policy_chaser("laikago", meta) == LaikagoConfig(action_scale=0.8)
+    assert policy_chaser("laikago", {"robot": "laikago", "action_repeat": 4}) == "laikago"  # saved before the option
+    # `chase-escape eval` drives the robot the policy was trained on, not the default one
+    report = tmp_path / "eval.json"
+    args = ["eval", "--chaser", "laikago", "--chaser-policy", str(path), "--scenario", "cone", "--max-steps", "40",
+            "--episodes", "1", "--json", str(report)]  # fmt: skip
+    assert cli.main(args) == 0
+    got = json.loads(report.read_text())["episodes"][0]["returns"]["chaser_0"]
+    kwargs = {"scenario": "cone", "mode": "chase", "max_steps": 40, "action_repeat": 1}
+    trained = evaluate({"chaser": kw["chaser"], **kwargs}, f"mlp:{path}", ["static"], 1, 0).episodes[0]
+    default = evaluate({"chaser": "laikago", **kwargs}, f"mlp:{path}", ["static"], 1, 0).episodes[0]
+    assert got == trained.returns["chaser_0"] != default.returns["chaser_0"]
+
+    foot = make_algorithm("cmaes-zigzag", dataclasses.replace(cfg, policy="foot-gait"), tmp_path / "foot")
+    try:
+        assert foot.chaser_policy().generator.action_scale == 0.8  # its joint angles in the robot's units
+    finally:
+        foot.close()
+    with pytest.raises(ValueError, match="action_scale: applies to the laikago chaser only"):
+        CMAESConfig(chaser="unicycle", action_scale=0.8)
+    with pytest.raises(ValueError, match="action_scale"):
+        CMAESConfig(action_scale=0.0)
+
+
 # --- the gait prior -----------------------------------------------------------------------------
 def test_trot_generator_at_known_phases():
     tg = TrotGenerator()
@@ -275,7 +320,7 @@ def _rows(run_dir):
 
 def test_gait_normalised_mirrored_laikago_run_resumes_exactly(tmp_path):
     cfg = CMAESConfig(generations=1, chase_iterations=(4,), chaser_popsize=4, chase_rollouts=1, max_steps=30,
-                      policy="gait", obs_norm=True, mirrored=True, action_repeat=2, mean_lr=0.7,
+                      policy="gait", obs_norm=True, mirrored=True, action_repeat=2, mean_lr=0.7, action_scale=0.7,
                       curriculum_iterations=3, curriculum_start_steps=10,
                       symmetry_weight=0.0, eval_every=2, eval_episodes=2, executor="serial")  # fmt: skip
     whole = make_algorithm("cmaes-zigzag", cfg, tmp_path / "whole")

@@ -31,6 +31,22 @@ def chaser_config(chaser: str | ChaserConfig, **overrides: Any) -> ChaserConfig:
     return dataclasses.replace(chaser, **overrides) if overrides else chaser
 
 
+def chaser_spec(robot: str, action_scale: float | None = None) -> str | ChaserConfig:
+    """The env's ``chaser`` keyword for ``robot`` trained with the Laikago's ``action_scale``: the
+    name itself where the scale is the default (or ``None``: a policy saved before the option),
+    so that every run and policy from before keeps its plain name; else a ``LaikagoConfig``."""
+    if action_scale is None or float(action_scale) == LaikagoConfig.action_scale:
+        return robot
+    if robot != "laikago":
+        raise ValueError(f"action_scale: applies to the laikago chaser only, got {action_scale!r} for {robot!r}")
+    return LaikagoConfig(action_scale=float(action_scale))
+
+
+def policy_chaser(robot: str, metadata: dict[str, Any]) -> str | ChaserConfig:
+    """The env's ``chaser`` keyword for a saved policy on ``robot``: its metadata's ``action_scale``."""
+    return chaser_spec(robot, metadata.get("action_scale") if metadata.get("robot", robot) == robot else None)
+
+
 def chaser_dims(chaser: str | ChaserConfig) -> tuple[int, int]:
     """``(observation size, action size)`` of a chaser, without building a world for it."""
     robot = {LaikagoConfig: Laikago, UnicycleConfig: Unicycle, AgileConfig: Agile}[type(chaser_config(chaser))]
@@ -51,5 +67,7 @@ __all__ = [
     "UnicycleConfig",
     "chaser_config",
     "chaser_dims",
+    "chaser_spec",
+    "policy_chaser",
     "unicycle_step",
 ]
