@@ -10,7 +10,9 @@ base's planar track, sampled every policy step and smoothed over ``--window`` se
   (``(v_x a_y - v_y a_x) / |v|``, the centripetal term ``v omega`` of a turn);
 
 and reports their percentiles over steps (falls excluded) and, for every fall, the largest
-``|a_lat|``, speed and ``|omega|`` in the ``--before`` seconds that preceded it::
+``|a_lat|``, speed and ``|omega|`` in the ``--before`` seconds that preceded it; and how often the
+policy's action sits at its bound (``|a| > 0.98``: the desired angle at ``q_ref +- action_scale``),
+over all joints and for the joint most often there, which says whether ``action_scale`` limits it::
 
     python benchmarks/laikago_envelope.py --episodes 20 --out runs/envelope
 """
@@ -33,6 +35,7 @@ CHASERS = (
 )
 SCENARIOS = ("sine", "static_zigzag", "circular", "learned")
 SEED = 9_000_000
+ACTION_BOUND = 0.98  # |a| above this: the desired angle at its bound q_ref +- action_scale
 
 
 def _smooth(x: np.ndarray, n: int) -> np.ndarray:
@@ -53,16 +56,17 @@ def track(chaser: str, scenario: str, seed: int, max_seconds: float) -> dict[str
     escapee = "flee" if scenario == "learned" else None
     env = ChaseEscapeEnv(chaser=policy_chaser("laikago", policy.metadata), scenario=scenario, mode="chase",
                          action_repeat=repeat, max_steps=int(max_seconds / (0.002 * repeat)))  # fmt: skip
-    poses, fell = [], False
+    poses, actions, fell = [], [], False
     try:
         for t in play(env, policy, escapee, seed=seed):
             info = t.infos["chaser_0"]
             poses.append(tuple(info["chaser_pose"]))
+            actions.append(np.clip(t.actions["chaser_0"], -1.0, 1.0))
             fell = fell or bool(info["fell"])
     finally:
         env.close()
     return {"chaser": chaser, "scenario": scenario, "seed": seed, "dt": 0.002 * repeat,
-            "poses": np.array(poses), "fell": fell}  # fmt: skip
+            "poses": np.array(poses), "actions": np.array(actions), "fell": fell}  # fmt: skip
 
 
 def kinematics(poses: np.ndarray, dt: float, window: float) -> dict[str, np.ndarray]:
@@ -94,6 +98,7 @@ def envelope(tracks: list[dict[str, Any]], window: float, before: float) -> dict
         for name in steady:
             steady[name].append(k[name])
     s = {name: np.concatenate(v) if v else np.zeros(0) for name, v in steady.items()}
+    at_bound = np.abs(np.concatenate([tr["actions"] for tr in tracks])) > ACTION_BOUND
     pct = lambda a, q: float(np.percentile(a, q)) if len(a) else float("nan")  # noqa: E731
     return {
         "episodes": len(tracks),
@@ -107,13 +112,15 @@ def envelope(tracks: list[dict[str, Any]], window: float, before: float) -> dict
         "fall_lateral_accel_median": float(np.median([f["a_lat"] for f in falls])) if falls else float("nan"),
         "fall_speed_median": float(np.median([f["v"] for f in falls])) if falls else float("nan"),
         "fall_turn_rate_median": float(np.median([f["omega"] for f in falls])) if falls else float("nan"),
+        "action_at_bound": float(at_bound.mean()), "action_at_bound_top_joint": float(at_bound.mean(axis=0).max()),
     }  # fmt: skip
 
 
 ROWS = (("speed_p50", "m/s"), ("speed_p95", "m/s"), ("speed_max", "m/s"), ("accel_p95", "m/s^2"),
         ("turn_rate_p95", "rad/s"), ("turn_rate_max", "rad/s"), ("turn_accel_p95", "rad/s^2"),
         ("lateral_accel_p95", "m/s^2"), ("lateral_accel_p99", "m/s^2"), ("fall_lateral_accel_median", "m/s^2"),
-        ("fall_speed_median", "m/s"), ("fall_turn_rate_median", "rad/s"))  # fmt: skip
+        ("fall_speed_median", "m/s"), ("fall_turn_rate_median", "rad/s"), ("action_at_bound", "share"),
+        ("action_at_bound_top_joint", "share"))  # fmt: skip
 
 
 def main() -> None:
