@@ -33,7 +33,7 @@ import pybullet_data
 
 from chase_escape.env import ChaseEscapeEnv
 from chase_escape.policies import FootTrotGenerator, TrotGenerator
-from chase_escape.robots.laikago import MOTOR_JOINTS, REFERENCE_POSE, URDF
+from chase_escape.robots.laikago import MOTOR_JOINTS, REFERENCE_POSE, URDF, LaikagoConfig
 
 TOES = (3, 7, 11, 15)  # the toe links of FR, FL, RR, RL
 TROT_OFFSETS = np.array(TrotGenerator().phase_offsets)  # FR, FL, RR, RL: diagonal pairs in phase
@@ -61,7 +61,7 @@ class FootTrot:
         targets = [list(f) for f in self.paths.feet(phase, vx, omega)]
         q = np.array(p.calculateInverseKinematics2(self.body, list(TOES), targets, maxNumIterations=30,
                                                    residualThreshold=1e-4, physicsClientId=self.cid))  # fmt: skip
-        return np.clip((q - REFERENCE_POSE) / 0.5, -1.0, 1.0)  # the Laikago's action_scale
+        return np.clip((q - REFERENCE_POSE) / LaikagoConfig.action_scale, -1.0, 1.0)  # the env's default robot
 
     def close(self) -> None:
         p.disconnect(self.cid)
