@@ -234,3 +234,17 @@ def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_ret
     # where the episodes run is not part of the budget
     reproduce.train_all(tmp_path, "agile", overrides=[*tiny[:-1], "executor=pool", "workers=1"])
     assert checkpoint_times() == before
+
+
+def test_a_table_row_runs_the_laikago_its_policy_was_trained_on(tmp_path):
+    from chase_escape.policies import MLPPolicy
+    from chase_escape.robots import LaikagoConfig
+
+    meta = {"robot": "laikago", "role": "chaser", "action_repeat": 4}
+    MLPPolicy(27, 12, metadata={**meta, "action_scale": 0.8}).save(tmp_path / "wide.npz")
+    MLPPolicy(27, 12, metadata=meta).save(tmp_path / "old.npz")  # saved before the option: no action_scale
+    wide = paper_tables.chaser_entry(f"wide={tmp_path / 'wide.npz'}")
+    old = paper_tables.chaser_entry(str(tmp_path / "old.npz"))
+    assert wide.env_kwargs("sine", "laikago") == {"chaser": LaikagoConfig(action_scale=0.8), "scenario": "sine",
+                                                  "action_repeat": 4, "max_steps": 2500}  # fmt: skip
+    assert old.env_kwargs("sine", "laikago")["chaser"] == "laikago"
