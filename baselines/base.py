@@ -22,12 +22,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import pickle
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
 
 from chase_escape.checkpoint import atomic_write_bytes
+
+from . import checkpoint_format
+from .checkpoint_format import CHECKPOINT, OLD_CHECKPOINT, OLD_PICKLE_MESSAGE, CheckpointError
 
 
 class TrainingState(Protocol):
@@ -85,7 +87,7 @@ class RunLock:
             self._file.close()
 
 
-def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: str = "checkpoint.pkl") -> RunLock:
+def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: str = CHECKPOINT) -> RunLock:
     """Take a run folder for this process and check it before training.
 
     A fresh run needs a folder with no run in it (a ``run.json`` with the same algo and config but
@@ -95,6 +97,8 @@ def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: st
     """
     run_dir = Path(run_dir)
     if resume and not (run_dir / marker).exists():
+        if (run_dir / OLD_CHECKPOINT).exists():
+            raise RunError(OLD_PICKLE_MESSAGE.format(path=run_dir / OLD_CHECKPOINT))
         raise RunError(f"--resume: {run_dir} has no {marker} (no checkpoint yet): start it without --resume")
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -105,7 +109,7 @@ def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: st
         raise RunError(f"--out {run_dir}: cannot use it as a run folder ({exc.strerror or exc})") from None
     try:
         saved = _read_run_json(run_dir)
-        has_marker = (run_dir / marker).exists()
+        has_marker = (run_dir / marker).exists() or (run_dir / OLD_CHECKPOINT).exists()
         if resume:
             if saved is None or saved["algo"] != algo or not _same_run(saved["config"], config):
                 held = "no run.json" if saved is None else f"a {saved['algo']} run with another config"
@@ -116,7 +120,7 @@ def open_run_dir(run_dir: Path, algo: str, config: Any, resume: bool, marker: st
                     f"{run_dir} already holds a {saved['algo']} run; "
                     "pass --resume to continue it or choose another --out"
                 )
-            if saved is None and any((run_dir / f).exists() for f in (marker, "checkpoint.pkl", "model.zip")):
+            if saved is None and any((run_dir / f).exists() for f in (marker, OLD_CHECKPOINT, "model.zip")):
                 raise RunError(f"{run_dir} holds a checkpoint but no run.json; choose another --out")
             run = {"algo": algo, "config": json.loads(config.to_json())}
             atomic_write_bytes(run_dir / "run.json", json.dumps(run, indent=1).encode())
@@ -150,22 +154,23 @@ def _same_run(saved_config: dict[str, Any], config: Any) -> bool:
     return dataclasses.replace(saved, **movable) == config
 
 
-def load_checkpoint(path: Path, expected: type, algo: str) -> Any:
-    """Unpickle a trainer checkpoint, with a clear :class:`RunError` for a truncated, empty or
-    foreign file, or one written by another algorithm."""
+def load_checkpoint(run_dir: Path, algo: str) -> dict[str, Any]:
+    """The state tree of ``run_dir``'s checkpoint (:mod:`.checkpoint_format`: arrays and JSON, no
+    code runs), with a clear :class:`RunError` for a truncated, empty or foreign file, one written
+    by another algorithm, or a pickled checkpoint of an older version (refused, never opened)."""
+    path = Path(run_dir) / CHECKPOINT
+    old = Path(run_dir) / OLD_CHECKPOINT
+    if not path.exists() and old.exists():
+        raise RunError(OLD_PICKLE_MESSAGE.format(path=old))
     try:
-        with open(path, "rb") as f:
-            state = pickle.load(f)
+        saved = checkpoint_format.load(path)
     except FileNotFoundError:
         raise RunError(f"{path}: no checkpoint to resume") from None
-    except Exception as exc:  # noqa: BLE001 - any unpickling failure means the same to the user
-        raise RunError(
-            f"{path}: not a readable checkpoint ({type(exc).__name__}); the file is truncated, empty or "
-            "not from this package: restore it or start a new run with another --out"
-        ) from None
-    if not isinstance(state, expected):
-        raise RunError(f"{path}: holds a {type(state).__name__}, expected a {algo} checkpoint ({expected.__name__})")
-    saved_algo = getattr(state, "algo", "")
-    if saved_algo and saved_algo != algo:
-        raise RunError(f"{path}: a {saved_algo} checkpoint, but this run is {algo}")
-    return state
+    except CheckpointError as exc:
+        raise RunError(f"{exc}: the file is truncated, empty or not from this package: restore it or start a new "
+                       "run with another --out") from None  # fmt: skip
+    if not (isinstance(saved, dict) and isinstance(saved.get("state"), dict) and isinstance(saved.get("algo"), str)):
+        raise RunError(f"{path}: not a trainer checkpoint of this package")
+    if saved["algo"] != algo:
+        raise RunError(f"{path}: a {saved['algo']} checkpoint, but this run is {algo}")
+    return saved["state"]

@@ -16,7 +16,8 @@ them, each a run of CMA iterations (ask -> evaluate through the executor -> tell
 A candidate's fitness is its mean return over ``chase_rollouts`` rollouts; every candidate of an
 iteration meets the same (seed, adversary) pairs (common random numbers), which keeps the ranking
 stable. The whole trainer state (pycma objects with their generators, our generator, the
-ensemble, the logs) is pickled atomically after every iteration, so ``resume=True`` continues a
+ensemble, the logs) is written atomically after every iteration as plain data
+(:mod:`.checkpoint_format`: arrays and JSON, nothing unpickled), so ``resume=True`` continues a
 killed run exactly: the resumed run's numbers equal an uninterrupted run's.
 """
 
@@ -39,7 +40,7 @@ from chase_escape.records import EpisodeSpec
 from chase_escape.robots import DotBot, chaser_dims
 from chase_escape.world import SIM_TIMESTEP
 
-from .cmaes import CMAES
+from .cmaes import CMAES, cmaes_from_tree, cmaes_to_tree
 from .config import CMAESConfig
 from .plots import learning_curve
 from .run_folder import RunFolder, eval_metrics
@@ -73,6 +74,36 @@ class TrainState:
     obs_rms: RunningMeanStd | None = None  # the chaser's observation statistics (obs_norm)
     algo: str = ""  # which trainer wrote it (checked on resume)
 
+    def to_tree(self) -> dict[str, Any]:
+        """The state as plain data for :mod:`.checkpoint_format` (no object is pickled)."""
+        rms = self.obs_rms
+        return {
+            "rng": self.rng.bit_generator.state, "chaser_params": self.chaser_params, "stage": self.stage,
+            "iteration": self.iteration,
+            "chaser_cma": None if self.chaser_cma is None else cmaes_to_tree(self.chaser_cma),
+            "escape_cmas": [cmaes_to_tree(c) for c in self.escape_cmas], "escape_d_mins": list(self.escape_d_mins),
+            "ensemble": [vars(a) for a in self.ensemble], "heldout": [vars(a) for a in self.heldout],
+            "log": self.log, "steps": self.steps, "seconds": self.seconds, "algo": self.algo,
+            "obs_rms": None if rms is None else {"count": rms.count, "mean": rms.mean, "m2": rms.m2},
+        }  # fmt: skip
+
+    @classmethod
+    def from_tree(cls, tree: dict[str, Any]) -> TrainState:
+        rng = np.random.default_rng()
+        rng.bit_generator.state = tree["rng"]
+        rms = None
+        if tree["obs_rms"] is not None:
+            rms = RunningMeanStd(len(tree["obs_rms"]["mean"]))
+            rms.count, rms.mean, rms.m2 = int(tree["obs_rms"]["count"]), tree["obs_rms"]["mean"], tree["obs_rms"]["m2"]
+        cma = tree["chaser_cma"]
+        return cls(
+            rng, tree["chaser_params"], int(tree["stage"]), int(tree["iteration"]),
+            None if cma is None else cmaes_from_tree(cma), [cmaes_from_tree(c) for c in tree["escape_cmas"]],
+            [float(d) for d in tree["escape_d_mins"]], [Adversary(**a) for a in tree["ensemble"]],
+            [Adversary(**a) for a in tree["heldout"]], tree["log"], int(tree["steps"]), float(tree["seconds"]),
+            rms, str(tree["algo"]),
+        )  # fmt: skip
+
 
 class CMAESTrainer:
     """CMA-ES trainer for one of the ``cmaes-*`` algorithms (see the module docstring)."""
@@ -89,7 +120,7 @@ class CMAESTrainer:
         self.folder = RunFolder(self.run_dir, algo, config, resume)
         try:
             if resume:
-                self.state: TrainState = self.folder.load_checkpoint(TrainState)
+                self.state: TrainState = TrainState.from_tree(self.folder.load_checkpoint())
             else:
                 self.state = TrainState(rng=np.random.default_rng(config.seed), chaser_params=np.zeros(0), algo=algo,
                                         obs_rms=RunningMeanStd(self.obs_dim) if config.obs_norm else None)  # fmt: skip
@@ -329,7 +360,7 @@ class CMAESTrainer:
         return path
 
     def _checkpoint(self) -> None:
-        self.folder.save_checkpoint(self.state)
+        self.folder.save_checkpoint(self.state.to_tree())
 
     def close(self) -> None:
         """Stop the workers and give the run folder up (safe to call twice)."""

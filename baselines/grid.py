@@ -24,6 +24,7 @@ from typing import Any
 from chase_escape.checkpoint import atomic_write_bytes
 
 from .algorithms import algorithm, default_config, make_algorithm
+from .checkpoint_format import has_checkpoint
 
 EVAL_KEY = "eval/chaser_return"  # what the table is sorted by, the same name for every trainer
 
@@ -49,7 +50,7 @@ def run_trial(job: tuple[str, str, list[str], str]) -> dict[str, Any]:
         if row.get("job") == [algo, preset, list(assignments)]:
             return row
     cfg = default_config(algo, preset).override(assignments)
-    resume = (Path(run_dir) / "checkpoint.pkl").exists() or (Path(run_dir) / "model.zip").exists()
+    resume = has_checkpoint(run_dir) or (Path(run_dir) / "model.zip").exists()
     trainer = make_algorithm(algo, cfg, run_dir, resume=resume)
     try:
         trainer.train()

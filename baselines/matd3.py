@@ -27,6 +27,8 @@ from chase_escape.evaluation import evaluate
 from chase_escape.records import AGENTS, CHASER, ESCAPEE
 from chase_escape.rollout import play
 
+from .base import RunError
+from .checkpoint_format import CHECKPOINT
 from .config import ENV_HELP, EnvConfig, _f
 from .matd3_learner import MATD3, AgentNets, NoisyActor, actor_to_policy, linear_layers
 from .replay_buffer import ReplayBuffer
@@ -96,6 +98,23 @@ class MATD3State:
     log: list[dict[str, Any]] = field(default_factory=list)
     algo: str = ""  # which trainer wrote it (checked on resume)
 
+    def to_tree(self) -> dict[str, Any]:
+        """Plain data for :mod:`.checkpoint_format`: the learner's tensors as ``torch.save`` bytes
+        (read back with ``weights_only=True``), the buffer's arrays, the generators' states."""
+        return {"learner": np.frombuffer(self.learner.state_bytes(), dtype=np.uint8), "buffer": self.buffer.to_tree(),
+                "rng": self.rng.bit_generator.state, "torch_rng": self.torch_rng.numpy(), "episode": self.episode,
+                "steps": self.steps, "seconds": self.seconds, "log": self.log, "algo": self.algo}  # fmt: skip
+
+    @classmethod
+    def from_tree(cls, tree: dict[str, Any], learner: MATD3) -> MATD3State:
+        """The state of :meth:`to_tree` in ``learner`` (built from the run's config)."""
+        learner.load_state_bytes(np.asarray(tree["learner"], dtype=np.uint8).tobytes())
+        rng = np.random.default_rng()
+        rng.bit_generator.state = tree["rng"]
+        torch_rng = torch.from_numpy(np.asarray(tree["torch_rng"], dtype=np.uint8).copy())
+        return cls(learner, ReplayBuffer.from_tree(tree["buffer"]), rng, torch_rng, int(tree["episode"]),
+                   int(tree["steps"]), float(tree["seconds"]), tree["log"], str(tree["algo"]))  # fmt: skip
+
 
 class MATD3Trainer:
     """``train(max_iterations=episodes, callback)`` / ``policies()`` like the CMA-ES trainer."""
@@ -109,20 +128,28 @@ class MATD3Trainer:
         except BaseException:
             self.env.close()
             raise
+        env = self.env
+        dims = {"state": env.state_space.shape[0]}
+        for a in AGENTS:
+            dims[f"obs_{a}"] = env.observation_space(a).shape[0]
+            dims[f"act_{a}"] = env.action_space(a).shape[0]
+        learners = AGENTS if config.escapee_learns else (CHASER,)
         if resume:
-            try:
-                self.state: MATD3State = self.folder.load_checkpoint(MATD3State)
+            try:  # the networks are built from this run's config; the checkpoint gives their numbers
+                self.state: MATD3State = MATD3State.from_tree(
+                    self.folder.load_checkpoint(), MATD3(dims, config, learners)
+                )
+            except RunError:
+                self.close()
+                raise
+            except (KeyError, TypeError, ValueError, RuntimeError) as exc:  # a checkpoint of another shape
+                self.close()
+                raise RunError(f"{self.run_dir / CHECKPOINT}: does not fit this run's networks ({exc})") from None
             except BaseException:
                 self.close()
                 raise
         else:
             torch.manual_seed(config.seed)
-            env = self.env
-            dims = {"state": env.state_space.shape[0]}
-            for a in AGENTS:
-                dims[f"obs_{a}"] = env.observation_space(a).shape[0]
-                dims[f"act_{a}"] = env.action_space(a).shape[0]
-            learners = AGENTS if config.escapee_learns else (CHASER,)
             buf_dims = {"state": dims["state"], "next_state": dims["state"], "done": 1}
             for a in AGENTS:
                 obs, act = dims[f"obs_{a}"], dims[f"act_{a}"]
@@ -192,7 +219,7 @@ class MATD3Trainer:
     def _checkpoint(self) -> None:
         # The replay buffer makes this costly (tens of MB), hence every checkpoint_seconds.
         self.state.torch_rng = torch.get_rng_state()
-        self.folder.save_checkpoint(self.state)
+        self.folder.save_checkpoint(self.state.to_tree())
 
     def _episode(self) -> dict[str, Any]:
         s, cfg = self.state, self.cfg

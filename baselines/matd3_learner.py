@@ -11,6 +11,7 @@ and ``policy_delay`` fields of :class:`~.matd3.MATD3Config`.
 from __future__ import annotations
 
 import copy
+import io
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,29 @@ class MATD3:
         critic_in = dims["state"] + dims[f"act_{CHASER}"] + dims[f"act_{ESCAPEE}"]
         self.nets = {a: AgentNets(dims[f"obs_{a}"], dims[f"act_{a}"], critic_in, cfg) for a in learners}
         self.updates = 0
+
+    def state_bytes(self) -> bytes:
+        """Every network's and optimiser's tensors and the update count, for a checkpoint (read back
+        by :meth:`load_state_bytes` with ``torch.load(weights_only=True)``: no code from the file runs)."""
+        state = {"updates": self.updates, "nets": {a: {"params": n.state_dict(), "actor_opt": n.actor_opt.state_dict(),
+                                                        "critic_opt": n.critic_opt.state_dict()}
+                                                    for a, n in self.nets.items()}}  # fmt: skip
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        return buf.getvalue()
+
+    def load_state_bytes(self, data: bytes) -> None:
+        state = torch.load(io.BytesIO(data), weights_only=True)
+        if sorted(state["nets"]) != sorted(self.nets):
+            raise ValueError(
+                f"the checkpoint's learners {sorted(state['nets'])} are not this run's {sorted(self.nets)}"
+            )
+        for agent, saved in state["nets"].items():
+            nets = self.nets[agent]
+            nets.load_state_dict(saved["params"])
+            nets.actor_opt.load_state_dict(saved["actor_opt"])
+            nets.critic_opt.load_state_dict(saved["critic_opt"])
+        self.updates = int(state["updates"])
 
     def target_actions(self, agent: str, next_obs: torch.Tensor, noise: torch.Tensor | None = None) -> torch.Tensor:
         """``clip(mu'(o') + clip(eps, -c, c), -1, 1)``; eps ~ N(0, target_noise^2) unless given."""

@@ -40,14 +40,16 @@ class ReplayBuffer:
         idx = rng.integers(self.size, size=n)
         return {k: torch.from_numpy(v[idx]) for k, v in self.data.items()}
 
-    def __getstate__(self) -> dict[str, Any]:  # only the filled part travels into checkpoints
+    def to_tree(self) -> dict[str, Any]:
+        """Plain data for a checkpoint: only the filled part of each array."""
         return {"capacity": self.capacity, "size": self.size, "pos": self.pos,
                 "data": {k: v[: self.size].copy() for k, v in self.data.items()}}  # fmt: skip
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.capacity, self.size, self.pos = state["capacity"], state["size"], state["pos"]
-        self.data = {}
-        for k, v in state["data"].items():
-            full = np.zeros((self.capacity, v.shape[1]), np.float32)
-            full[: len(v)] = v
-            self.data[k] = full
+    @classmethod
+    def from_tree(cls, tree: dict[str, Any]) -> ReplayBuffer:
+        data = tree["data"]
+        buf = cls(int(tree["capacity"]), {k: v.shape[1] for k, v in data.items()})
+        buf.size, buf.pos = int(tree["size"]), int(tree["pos"])
+        for k, v in data.items():
+            buf.data[k][: len(v)] = v
+        return buf

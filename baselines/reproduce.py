@@ -38,6 +38,7 @@ from chase_escape.checkpoint import atomic_write_bytes
 
 from . import paper_tables
 from .algorithms import default_config, make_algorithm
+from .checkpoint_format import has_checkpoint
 
 CMAES_ROWS = {"cone": "cmaes-cone", "circular": "cmaes-circular", "zigzag": "cmaes-zigzag",
               "single": "cmaes-single", "adversary": "cmaes-adversarial"}  # fmt: skip
@@ -93,7 +94,7 @@ def _check_same_config(out: Path, status: dict[str, Any], config: dict[str, Any]
 
 def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
     """Train one run to its end (resuming it if it has a checkpoint); its steps and wall-clock."""
-    resume = (run_dir / "checkpoint.pkl").exists()
+    resume = has_checkpoint(run_dir)
     trainer = make_algorithm(algo, cfg, run_dir, resume=resume)
     try:
         finished = trainer.train()  # every trainer saves its policies as it stops

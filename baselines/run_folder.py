@@ -21,7 +21,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +28,9 @@ from tqdm.auto import tqdm
 
 from chase_escape.checkpoint import atomic_write_bytes
 
+from . import checkpoint_format
 from .base import load_checkpoint, open_run_dir
+from .checkpoint_format import CHECKPOINT
 
 #: Keys of rows written before the shared names, and their names now.
 RENAMED = {
@@ -65,7 +66,7 @@ class RunFolder:
     """One run's folder, held by this process until :meth:`close` (module docstring)."""
 
     def __init__(self, run_dir: str | Path, algo: str, config: Any, resume: bool,
-                 marker: str = "checkpoint.pkl") -> None:  # fmt: skip
+                 marker: str = CHECKPOINT) -> None:  # fmt: skip
         self.path = Path(run_dir)
         self._lock = open_run_dir(self.path, algo, config, resume, marker)
         self.algo = algo
@@ -73,14 +74,15 @@ class RunFolder:
         self._tb_tried = False
 
     # --- checkpoints ---------------------------------------------------------------------------
-    def save_checkpoint(self, state: Any, name: str = "checkpoint.pkl") -> None:
-        atomic_write_bytes(self.path / name, pickle.dumps(state))
+    def save_checkpoint(self, tree: dict[str, Any]) -> None:
+        """The trainer's state as plain data (:mod:`.checkpoint_format`), written atomically."""
+        checkpoint_format.save(self.path / CHECKPOINT, {"algo": self.algo, "state": tree})
 
-    def load_checkpoint(self, expected: type, name: str = "checkpoint.pkl") -> Any:
-        """The checkpointed state (a clear ``RunError`` if unusable); its ``log`` rows renamed."""
-        state = load_checkpoint(self.path / name, expected, self.algo)
-        if isinstance(getattr(state, "log", None), list):
-            state.log = [standard_row(r) for r in state.log]
+    def load_checkpoint(self) -> dict[str, Any]:
+        """The checkpointed state tree (a clear ``RunError`` if unusable); its ``log`` rows renamed."""
+        state = load_checkpoint(self.path, self.algo)
+        if isinstance(state.get("log"), list):
+            state["log"] = [standard_row(r) for r in state["log"]]
         return state
 
     # --- metrics -------------------------------------------------------------------------------

@@ -8,21 +8,30 @@ evaluation command takes it: SAC's deterministic action is ``tanh(mu(latent))`` 
 network exactly), PPO's is the Gaussian mean clipped to the box (``MLPPolicy(output="clip")``).
 Training runs in chunks of ``chunk_steps``; after each the model is saved atomically and the
 exported chaser evaluated, so ``--resume`` continues from the last chunk (SAC with its buffer).
+Resuming reads no pickle: the networks and optimisers come from the zip's tensors, the counters from
+its JSON, SAC's buffer from a plain ``.npz`` (:func:`load_model_safely`); SB3's episode statistics
+and last observations are not restored (the first chunk after a resume starts new episodes).
 """
 
 from __future__ import annotations
 
+import io
+import json
 import os
 import tempfile
 import time
+import warnings
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
+from chase_escape.checkpoint import atomic_write_bytes
 from chase_escape.evaluation import evaluate
 from chase_escape.policies import MLPPolicy
 from chase_escape.wrappers import ChaserEnv
@@ -67,6 +76,57 @@ def export_chaser(model: Any, algo: str, metadata: dict[str, Any]) -> MLPPolicy:
     return MLPPolicy.from_layers(linear_layers([*policy.mlp_extractor.policy_net, policy.action_net]), metadata, "clip")
 
 
+#: plain counters of SB3's saved ``data`` that a resumed model takes back (read as JSON)
+RESUMED_COUNTERS = ("num_timesteps", "_n_updates", "_episode_num", "_total_timesteps", "_num_timesteps_at_start",
+                    "_current_progress_remaining")  # fmt: skip
+REPLAY_BUFFER = "replay_buffer.npz"
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def load_model_safely(model: Any, path: Path) -> None:
+    """Resume ``model`` (built from the run's own config) from an SB3 ``model.zip`` without
+    unpickling anything: SB3's ``load`` would ``cloudpickle.loads`` the spaces, schedules and
+    buffers it stores in the zip's ``data``; here only the tensors are read (SB3's ``set_parameters``,
+    ``torch.load(weights_only=True)``) and the plain counters from ``data`` as JSON."""
+    from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
+
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    _, params, variables = load_from_zip_file(str(path), device=model.device, load_data=False)
+    model.set_parameters(params, exact_match=True, device=model.device)
+    for name in model._get_torch_save_params()[1]:  # SAC's log_ent_coef: only the names the model declares
+        if variables and name in variables:
+            recursive_getattr(model, name).data.copy_(variables[name].data)
+    for key in RESUMED_COUNTERS:
+        if key in data and isinstance(data[key], (int, float)) and not isinstance(data[key], bool):
+            setattr(model, key, data[key])
+
+
+def save_replay_buffer(model: Any, path: Path) -> None:
+    """SAC's replay buffer as a plain ``.npz`` (SB3's ``save_replay_buffer`` pickles it)."""
+    buf = model.replay_buffer
+    arrays = {k: getattr(buf, k) for k in _BUFFER_ARRAYS if getattr(buf, k, None) is not None}
+    out = io.BytesIO()
+    np.savez(out, pos=np.int64(buf.pos), full=np.bool_(buf.full), **arrays)
+    atomic_write_bytes(path, out.getvalue())
+
+
+def load_replay_buffer(model: Any, path: Path) -> None:
+    """Fill ``model``'s replay buffer from :func:`save_replay_buffer`'s file (``allow_pickle=False``)."""
+    if not path.exists():
+        return
+    buf = model.replay_buffer
+    with np.load(path, allow_pickle=False) as saved:
+        for key in _BUFFER_ARRAYS:
+            if key in saved.files:
+                target = getattr(buf, key)
+                if target is None or target.shape != saved[key].shape:
+                    raise ValueError(f"{path.name}: {key} has shape {saved[key].shape}, this run's buffer "
+                                     f"{None if target is None else target.shape}")  # fmt: skip
+                target[...] = saved[key]
+        buf.pos, buf.full = int(saved["pos"]), bool(saved["full"])
+
+
 class SB3Trainer:
     """``train(max_iterations=chunks, callback)`` / ``policies()``, like the other trainers."""
 
@@ -89,21 +149,26 @@ class SB3Trainer:
         except BaseException:
             self.venv.close()
             raise
+        kwargs = {"net_arch": [64, 64], "activation_fn": nn.Tanh}
+        self.model = cls("MlpPolicy", self.venv, learning_rate=config.learning_rate, seed=config.seed,
+                         policy_kwargs=kwargs, verbose=0)  # fmt: skip
+        self.log = []
         if resume:
             try:
-                self.model = cls.load(model_path, env=self.venv)
+                load_model_safely(self.model, model_path)
+                if algo == "sb3-sac":
+                    load_replay_buffer(self.model, self.run_dir / REPLAY_BUFFER)
+                    if (self.run_dir / "replay_buffer.pkl").exists() and not (self.run_dir / REPLAY_BUFFER).exists():
+                        warnings.warn(
+                            f"{self.run_dir / 'replay_buffer.pkl'}: a pickled replay buffer of an older "
+                            "chase_escape is never loaded; SAC goes on with an empty buffer",
+                            stacklevel=2,
+                        )
             except Exception as exc:  # noqa: BLE001 - a damaged model.zip, whatever SB3 raises
                 self.close()
-                raise RunError(f"{model_path}: not a readable SB3 model ({type(exc).__name__}); restore it "
+                raise RunError(f"{model_path}: not a readable SB3 model ({type(exc).__name__}: {exc}); restore it "
                                "or start a new run with another --out") from None  # fmt: skip
-            if algo == "sb3-sac" and (self.run_dir / "replay_buffer.pkl").exists():
-                self.model.load_replay_buffer(self.run_dir / "replay_buffer.pkl")
             self.log = self.folder.read_metrics()
-        else:
-            kwargs = {"net_arch": [64, 64], "activation_fn": nn.Tanh}
-            self.model = cls("MlpPolicy", self.venv, learning_rate=config.learning_rate, seed=config.seed,
-                             policy_kwargs=kwargs, verbose=0)  # fmt: skip
-            self.log = []
         self.state = self  # the CLI reads state.steps / state.seconds / state.log like the other trainers
 
     @property
@@ -144,10 +209,7 @@ class SB3Trainer:
         self.model.save(tmp)
         os.replace(tmp, self.run_dir / "model.zip")
         if self.algo == "sb3-sac":
-            fd, tmp = tempfile.mkstemp(dir=self.run_dir, suffix=".pkl")
-            os.close(fd)
-            self.model.save_replay_buffer(tmp)
-            os.replace(tmp, self.run_dir / "replay_buffer.pkl")
+            save_replay_buffer(self.model, self.run_dir / REPLAY_BUFFER)
         self.log.append(row)
         self.folder.rewrite_metrics(self.log[:-1])
         self.folder.append_metrics(row)

@@ -14,7 +14,7 @@ import sys
 import types
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 # The public names load their modules on first use (PEP 562), so that importing a pure module such
 # as ``chase_escape.rewards`` or ``chase_escape.metrics`` loads no simulator, PettingZoo or Gymnasium.

@@ -220,7 +220,7 @@ def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_ret
     assert (tmp_path / "tables" / "sine_trajectories.png").exists()
 
     def checkpoint_times():
-        return {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.pkl")}
+        return {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/checkpoint.npz")}
 
     # the later calls go through train_all, reproduce's training half (the tables would only be
     # recomputed from the same chasers; above they ran once)

@@ -22,6 +22,7 @@ from chase_escape import MLPPolicy, evaluate, rollout
 from chase_escape.escapees import make_escapee, register_escapee, unregister_escapee
 from chase_escape.executors import ProcessExecutor
 from chase_escape.records import CHASER, ESCAPEE
+from chase_escape_baselines import checkpoint_format
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.base import RunError, RunLock
 from chase_escape_baselines.presets import preset
@@ -52,7 +53,7 @@ def test_two_trainers_cannot_share_a_run_folder(tmp_path):
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     try:
         deadline = time.time() + 120
-        while time.time() < deadline and not (out / "checkpoint.pkl").exists():
+        while time.time() < deadline and not (out / "checkpoint.npz").exists():
             time.sleep(0.05)
         fresh = _cli(*_train_args(out, *long))
         resumed = _cli(*_train_args(out, *long, "--resume"))
@@ -91,11 +92,11 @@ def test_a_foreign_checkpoint_is_refused(tmp_path):
     zig, adv = tmp_path / "zig", tmp_path / "adv"
     _train_briefly("cmaes-zigzag", zig)
     _train_briefly("cmaes-adversarial", adv)
-    shutil.copy(zig / "checkpoint.pkl", adv / "checkpoint.pkl")
+    shutil.copy(zig / "checkpoint.npz", adv / "checkpoint.npz")
     with pytest.raises(RunError, match="a cmaes-zigzag checkpoint"):
         make_algorithm("cmaes-adversarial", SMOKE, adv, resume=True)
-    (adv / "checkpoint.pkl").write_bytes(pickle.dumps({"not": "a trainer"}))
-    with pytest.raises(RunError, match="holds a dict"):
+    checkpoint_format.save(adv / "checkpoint.npz", {"not": "a trainer"})
+    with pytest.raises(RunError, match="not a trainer checkpoint"):
         make_algorithm("cmaes-adversarial", SMOKE, adv, resume=True)
 
 
@@ -103,8 +104,8 @@ def test_a_foreign_checkpoint_is_refused(tmp_path):
 def test_a_damaged_checkpoint_gets_a_clear_error(tmp_path, damage):
     out = tmp_path / "run"
     _train_briefly("cmaes-cone", out)
-    data = (out / "checkpoint.pkl").read_bytes()
-    (out / "checkpoint.pkl").write_bytes({"truncated": data[: len(data) // 2], "empty": b"",
+    data = (out / "checkpoint.npz").read_bytes()
+    (out / "checkpoint.npz").write_bytes({"truncated": data[: len(data) // 2], "empty": b"",
                                           "garbage": os.urandom(256)}[damage])  # fmt: skip
     with pytest.raises(RunError, match="not a readable checkpoint"):
         make_algorithm("cmaes-cone", SMOKE, out, resume=True)
@@ -140,7 +141,7 @@ def test_bad_config_values_are_refused_before_a_folder_exists(tmp_path, assignme
 def test_cli_usage_errors_are_one_line(tmp_path):
     cases = [
         (["train", "--preset", "smoke", "--out", str(tmp_path / "r"), "--max-iterations", "0"], "--max-iterations"),
-        (["train", "--preset", "smoke", "--out", str(tmp_path / "nothing"), "--resume"], "no checkpoint.pkl"),
+        (["train", "--preset", "smoke", "--out", str(tmp_path / "nothing"), "--resume"], "no checkpoint.npz"),
         (["eval", "--chaser", "unicycle", "--episodes", "2", "--workers", "0"], "workers: expected"),
     ]
     a_file = tmp_path / "a_file"

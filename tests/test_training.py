@@ -94,7 +94,7 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path, options
     deadline = time.time() + 120
     while time.time() < deadline:  # kill mid-run, once a few iterations are checkpointed
         log = killed / "metrics.jsonl"
-        if (killed / "checkpoint.pkl").exists() and log.exists() and len(log.read_text().splitlines()) >= 5:
+        if (killed / "checkpoint.npz").exists() and log.exists() and len(log.read_text().splitlines()) >= 5:
             break
         time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
