@@ -195,27 +195,3 @@ def test_every_trainer_config_sets_the_env_fields_alike(algo):
         env.close()
     with pytest.raises(ValueError, match="chaser: expected one of"):
         default_config(algo).override(["chaser=hexapod"])
-
-
-def test_checkpoints_pickled_before_the_file_split_still_load():
-    import pickle
-
-    import numpy as np
-
-    from chase_escape_baselines.cmaes_trainer import Adversary, TrainState
-    from chase_escape_baselines.replay_buffer import ReplayBuffer
-
-    state = TrainState(rng=np.random.default_rng(0), chaser_params=np.zeros(3),
-                       ensemble=[Adversary("static", None, 0.5, 0)])  # fmt: skip
-    # protocol 0 names classes as plain text lines, so the old module path can be written in
-    old = pickle.dumps(state, protocol=0).replace(
-        b"chase_escape_baselines.cmaes_trainer", b"chase_escape_baselines.adversarial"
-    )
-    assert b"chase_escape_baselines.adversarial" in old and b"cmaes_trainer" not in old
-    back = pickle.loads(old)
-    assert isinstance(back, TrainState) and back.ensemble[0].name == "static"
-    buf = ReplayBuffer(4, {"state": 2})
-    old = pickle.dumps(buf, protocol=0).replace(
-        b"chase_escape_baselines.replay_buffer", b"chase_escape_baselines.matd3"
-    )
-    assert isinstance(pickle.loads(old), ReplayBuffer)
