@@ -21,11 +21,11 @@ import numpy as np
 import torch
 
 from chase_escape.actors import FunctionPolicy
-from chase_escape.env import ChaseEscapeEnv
 from chase_escape.escapees import make_escapee
 from chase_escape.evaluation import evaluate
+from chase_escape.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.records import AGENTS, CHASER, ESCAPEE
-from chase_escape.rollout import play
+from chase_escape.rollouts import play
 
 from .base import RunError
 from .checkpoint_format import CHECKPOINT

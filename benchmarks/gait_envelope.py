@@ -31,7 +31,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from chase_escape.env import ChaseEscapeEnv
+from chase_escape.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies import FootTrotGenerator, TrotGenerator
 from chase_escape.robots.laikago import MOTOR_JOINTS, REFERENCE_POSE, URDF, LaikagoConfig
 

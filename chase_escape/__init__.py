@@ -10,17 +10,17 @@
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.2.0"
 
 # The public names load their modules on first use (PEP 562), so that importing a pure module such
 # as ``chase_escape.rewards`` or ``chase_escape.metrics`` loads no simulator, PettingZoo or Gymnasium.
+# No submodule shares a name with a public function (``env``, ``rollout``): the package is a plain
+# module, which cloudpickle (RLlib's register_env, spawn-based vectorisers) can pickle by reference.
 _LAZY = {
     "CHASER": "records", "ESCAPEE": "records", "Episode": "records", "EpisodeSpec": "records", "Transition": "records",
-    "ChaseEscapeEnv": "env",
+    "ChaseEscapeEnv": "pettingzoo_env",
     "Policy": "actors", "FunctionPolicy": "actors", "make_chaser": "actors", "register_chaser": "actors",
     "unregister_chaser": "actors", "list_chasers": "actors",
     "EscapeePolicy": "escapees", "list_escapees": "escapees", "make_escapee": "escapees",
@@ -29,7 +29,7 @@ _LAZY = {
     "GaitPolicy": "policies", "MLPPolicy": "policies", "load_policy": "policies",
     "record_episode": "video", "save_video": "video",
     "DotBotConfig": "robots", "LaikagoConfig": "robots", "UnicycleConfig": "robots", "AgileConfig": "robots",
-    "play": "rollout", "rollout": "rollout",
+    "play": "rollouts", "rollout": "rollouts",
     "SCENARIOS": "scenarios", "Circular": "scenarios", "Cone": "scenarios", "Learned": "scenarios",
     "Sine": "scenarios", "StaticZigzag": "scenarios", "Zigzag": "scenarios",
     "ChaserEnv": "wrappers", "EscapeeEnv": "wrappers", "ChaserVectorEnv": "vector",
@@ -53,12 +53,12 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
-    from .env import ChaseEscapeEnv
+    from .pettingzoo_env import ChaseEscapeEnv
 
 
 def parallel_env(**kwargs: Any) -> ChaseEscapeEnv:
     """The PettingZoo ``ParallelEnv``; keywords as :class:`ChaseEscapeEnv`."""
-    from .env import ChaseEscapeEnv
+    from .pettingzoo_env import ChaseEscapeEnv
 
     return ChaseEscapeEnv(**kwargs)
 
@@ -67,27 +67,9 @@ def env(**kwargs: Any):
     """The AEC view, through PettingZoo's own ``parallel_to_aec`` conversion."""
     from pettingzoo.utils.conversions import parallel_to_aec
 
-    from .env import ChaseEscapeEnv
+    from .pettingzoo_env import ChaseEscapeEnv
 
     return parallel_to_aec(ChaseEscapeEnv(**kwargs))
-
-
-class _Package(types.ModuleType):
-    """Two public functions share their name with a submodule: ``chase_escape.env`` (the AEC
-    factory above, as PettingZoo envs have it) and ``chase_escape.rollout`` (the function of the
-    module of that name). Importing such a submodule, which happens lazily and at any time, sets
-    the package attribute to the module; keep the function there instead (the submodules stay in
-    ``sys.modules`` for ``from chase_escape.env import ...``)."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in ("env", "rollout") and isinstance(value, types.ModuleType):
-            if name == "env":
-                return
-            value = value.rollout
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

@@ -55,7 +55,7 @@ def is_batchable(env_kwargs: dict[str, Any]) -> bool:
 
 
 class BatchedGame:
-    """N episodes of the kinematic game; keywords as :class:`chase_escape.env.ChaseEscapeEnv`.
+    """N episodes of the kinematic game; keywords as :class:`chase_escape.pettingzoo_env.ChaseEscapeEnv`.
 
     ``reset(seeds, d_mins=None)`` starts N episodes; ``step(chaser_actions, escapee_actions)``
     takes ``(N, 2)`` arrays in ``[-1, 1]`` and advances every episode still running
@@ -348,7 +348,7 @@ class BatchedParallelEnv:
     episode. Row ``i`` is the single env's episode with seed ``seed_i``. An episode that has ended
     stays ended (its rewards are 0, its flags stay set, ``infos[agent]["active"]`` is False) until
     the next ``reset``; ``step`` after every episode has ended is an error. Keywords as
-    :class:`chase_escape.env.ChaseEscapeEnv`, kinematic chasers only.
+    :class:`chase_escape.pettingzoo_env.ChaseEscapeEnv`, kinematic chasers only.
     """
 
     metadata = {"name": "chase_escape_batched_v0"}

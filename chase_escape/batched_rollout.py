@@ -1,6 +1,6 @@
 """Whole episodes of the batched kinematic game, with every episode's own policies.
 
-:func:`rollout_batch` is :func:`chase_escape.rollout.rollout` for N (chaser, escapee, seed) at once
+:func:`rollout_batch` is :func:`chase_escape.rollouts.rollout` for N (chaser, escapee, seed) at once
 over one :class:`chase_escape.batched.BatchedGame`: ``MLPPolicy`` chasers and learned escapees are
 evaluated as one batched forward (a weight set per distinct policy, stacked and broadcast over
 the rows that play it; numpy's batched matrix product gives each row the single policy's bits,
@@ -216,9 +216,9 @@ def _batches(chasers: Sequence[Any], escapees: Sequence[Any], max_batch: int | N
 
 def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
     from .actors import Actor, PursuitChaser, escapee_name
-    from .env import _check_action
     from .escapees import MLPEscapee, NamedEscapee, StaticEscapee
-    from .rollout import escapee_rng
+    from .pettingzoo_env import _check_action
+    from .rollouts import escapee_rng
 
     n = len(seeds)
     if not (len(chasers) == len(escapees) == n):

@@ -1,6 +1,6 @@
 """Where episodes run: in this process, in a local process pool (the default), or on Ray.
 
-Every executor maps a list of :class:`EpisodeTask` to a list of :class:`~chase_escape.rollout.Episode`
+Every executor maps a list of :class:`EpisodeTask` to a list of :class:`~chase_escape.records.Episode`
 in the same order. A task holds everything its episode depends on (env keywords, both policies, the
 seed), and a reset env replays bit-identically whatever it ran before, so the same tasks give the
 same episodes on every executor and worker count. Each worker keeps its envs (one PyBullet
@@ -41,9 +41,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
-from .env import ChaseEscapeEnv
+from .pettingzoo_env import ChaseEscapeEnv
 from .records import Episode, EpisodeSpec
-from .rollout import rollout
+from .rollouts import rollout
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,11 @@ from __future__ import annotations
 
 import math
 
+#: the reward terms each agent's step ``info`` carries by name (zeros in the ``reset`` infos, so that
+#: clients that build their specs from reset, such as TorchRL, see every key)
+CHASER_TERMS = ("reward_progress", "reward_catch", "reward_pose", "reward_fall")
+ESCAPEE_TERMS = ("reward_distance",)
+
 #: how Eq. 1's heading discount applies: "paper" (to every distance change) or "gains" (losses in full)
 PROGRESS_DISCOUNTS = ("paper", "gains")
 

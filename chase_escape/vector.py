@@ -26,7 +26,7 @@ from .bounds import observation_bounds
 from .escapees import ESCAPEE_TIMEOUT, MLPEscapee
 from .evaluation import resolve_escapee
 from .records import CHASER, ESCAPEE
-from .rollout import escapee_rng
+from .rollouts import escapee_rng
 
 
 class ChaserVectorEnv(gym.vector.VectorEnv):

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .rollout import play
+from .rollouts import play
 
 
 def save_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 25) -> Path:

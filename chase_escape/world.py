@@ -7,6 +7,10 @@ resets restore a saved snapshot instead of reloading, which costs microseconds i
 
 from __future__ import annotations
 
+import os
+import re
+import sys
+
 import pybullet as p
 import pybullet_data
 
@@ -23,10 +27,23 @@ class World:
         num_solver_iterations: PyBullet's constraint-solver iterations (its default is 50).
     """
 
+    #: the client id of this process's GUI world, if one is open (PyBullet allows one GUI per process)
+    _gui_client: int | None = None
+
     def __init__(self, gui: bool = False, num_solver_iterations: int = 50) -> None:
+        self.client = -1
+        if gui:
+            check_display()
+            if World._gui_client is not None and p.isConnected(World._gui_client):
+                raise RuntimeError(
+                    "render_mode='human': another env of this process has PyBullet's GUI open and PyBullet allows "
+                    "one GUI per process; close() that env first, or use render_mode='rgb_array'"
+                )
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         if self.client < 0:
             raise RuntimeError("PyBullet could not open a physics client (GUI needs a display).")
+        if gui:
+            World._gui_client = self.client
         cid = self.client
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
         p.setGravity(0, 0, -9.8, physicsClientId=cid)
@@ -83,4 +100,20 @@ class World:
         """Disconnect; calling it again is harmless."""
         if self.client >= 0 and p.isConnected(self.client):
             p.disconnect(self.client)
+        if World._gui_client == self.client:
+            World._gui_client = None
         self.client = -1
+
+
+def check_display() -> None:
+    """Raise a clear error where PyBullet's GUI cannot open: without an X display it would end the
+    whole process (exit status 1, no Python exception) instead of raising."""
+    if sys.platform != "linux":
+        return  # macOS and Windows have a desktop session; PyBullet raises there if it cannot open
+    display = os.environ.get("DISPLAY", "")
+    hint = "use render_mode='rgb_array' (headless), or run under a display (e.g. xvfb-run)"
+    if not display:
+        raise RuntimeError(f"render_mode='human' needs a display and DISPLAY is not set: {hint}")
+    local = re.fullmatch(r"(?:unix)?:(\d+)(?:\.\d+)?", display)
+    if local and not os.path.exists(f"/tmp/.X11-unix/X{local.group(1)}"):
+        raise RuntimeError(f"render_mode='human': no X server answers at DISPLAY={display}: {hint}")

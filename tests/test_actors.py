@@ -14,7 +14,7 @@ from chase_escape import MLPPolicy, evaluate, list_chasers, make_chaser, registe
 from chase_escape.escapees import MLPEscapee
 from chase_escape.executors import ProcessExecutor
 from chase_escape.robots import DotBotConfig
-from chase_escape.rollout import play
+from chase_escape.rollouts import play
 
 
 class NormalisedDodge:

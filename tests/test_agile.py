@@ -9,7 +9,7 @@ from test_batched import _assert_same
 
 from chase_escape import MLPPolicy, rollout
 from chase_escape.batched_rollout import rollout_batch
-from chase_escape.env import ChaseEscapeEnv
+from chase_escape.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.robots import AgileConfig, chaser_dims
 from chase_escape.scenarios import SCENARIOS
 from chase_escape.world import SIM_TIMESTEP

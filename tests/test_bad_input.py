@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -79,8 +81,10 @@ def test_bad_constructor_and_reset_arguments(make_env):
         env.reset(options={"d_min": -1})
     with pytest.raises(TypeError, match="d_min: expected a positive number"):
         env.reset(options={"d_min": "far"})
-    with pytest.warns(UserWarning, match="unknown key 'dmin'"):
-        env.reset(options={"dmin": 0.7})
+    with warnings.catch_warnings():  # other keys are ignored, as Gymnasium envs do (PettingZoo's tests pass one)
+        warnings.simplefilter("error")
+        env.reset(options={"options": 1})
+    assert env.d_min == env.default_d_min
     env.step(GOOD)
 
 

@@ -11,9 +11,9 @@ import pytest
 from chase_escape import MLPPolicy, rollout
 from chase_escape.batched import BatchedParallelEnv
 from chase_escape.batched_rollout import rollout_batch
-from chase_escape.env import ChaseEscapeEnv
 from chase_escape.escapees import MLPEscapee, NamedEscapee
 from chase_escape.executors import EpisodeTask, run_tasks
+from chase_escape.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.records import EpisodeSpec
 from chase_escape.scenarios import SCENARIOS
 from chase_escape_baselines.algorithms import make_algorithm

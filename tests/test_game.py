@@ -10,9 +10,9 @@ import pybullet as p
 import pytest
 
 from chase_escape import rollout
-from chase_escape.env import ChaseEscapeEnv
 from chase_escape.game import ChaseEscapeGame
 from chase_escape.geometry import Pose2D
+from chase_escape.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.robots import chaser_config
 from chase_escape.scenarios import scenario_config
 from chase_escape.scripted import pursuit_action

@@ -18,7 +18,7 @@ from chase_escape.policies import FootTrotGenerator, GaitPolicy, RunningMeanStd,
 from chase_escape.records import CHASER, ESCAPEE
 from chase_escape.robots.laikago import REFERENCE_POSE
 from chase_escape.robots.laikago_kinematics import joint_angles, toe_positions
-from chase_escape.rollout import play
+from chase_escape.rollouts import play
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.cmaes import CMAES
 from chase_escape_baselines.config import CMAESConfig

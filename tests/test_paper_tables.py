@@ -14,9 +14,9 @@ import pytest
 
 from chase_escape import rollout
 from chase_escape.cli import main
-from chase_escape.env import ChaseEscapeEnv
 from chase_escape.geometry import Pose2D
 from chase_escape.metrics import summarize
+from chase_escape.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.robots import AgileConfig
 from chase_escape.scenarios import Sine, Unseen
 from chase_escape.world import SIM_TIMESTEP

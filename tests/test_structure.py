@@ -71,7 +71,7 @@ def test_no_import_cycle_in_the_packages():
     for node in sorted(graph):
         if node not in state:
             visit(node, [])
-    assert graph["chase_escape.env"], "the parser found no import at all: the test would pass vacuously"
+    assert graph["chase_escape.pettingzoo_env"], "the parser found no import at all: the test would pass vacuously"
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
@@ -181,7 +181,7 @@ def test_the_trainers_install_as_chase_escape_baselines_not_baselines():
 
 @pytest.mark.parametrize("algo", ["cmaes-adversarial", "matd3", "sb3-ppo"])
 def test_every_trainer_config_sets_the_env_fields_alike(algo):
-    from chase_escape.env import ChaseEscapeEnv
+    from chase_escape.pettingzoo_env import ChaseEscapeEnv
     from chase_escape.robots import AgileConfig
     from chase_escape_baselines.algorithms import default_config
 

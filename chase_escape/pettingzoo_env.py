@@ -43,11 +43,10 @@ from . import render as _render
 from .bounds import observation_bounds, state_bounds
 from .game import MODES, ChaseEscapeGame, GameStep
 from .records import CHASER, ESCAPEE
+from .rewards import CHASER_TERMS, ESCAPEE_TERMS
 from .robots import DotBotConfig, chaser_config
 from .robots.laikago import LaikagoConfig
 from .scenarios import scenario_config
-
-RESET_OPTIONS = ("d_min",)
 
 
 class ChaseEscapeEnv(ParallelEnv):
@@ -59,26 +58,33 @@ class ChaseEscapeEnv(ParallelEnv):
         scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"zigzag"``, ``"sine"``,
             ``"learned"`` or a scenario config (see :mod:`chase_escape.scenarios`).
         mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
-        max_steps: episode length in env steps; ``None`` takes the scenario's (2000, sine 10000).
+        max_steps: episode length in **env steps**; ``None`` takes the scenario's (2000, sine 10000).
+            One env step is ``0.002 * action_repeat`` s, so the paper's 2000-step "4 s" episode is
+            4 s at ``action_repeat=1`` and 40 s at ``action_repeat=10``: for a length in seconds
+            pass ``max_steps=round(seconds / (0.002 * action_repeat))``.
         d_min: catch distance (m); ``reset(options={"d_min": x})`` changes it per episode.
         catch_bonus: w1 of Eq. 1.
         pose_weight: w2 of Eq. 1.
         fall_penalty: subtracted once, at the chaser's first fall in an episode (not in the paper; 0).
         fall_time_penalty: also subtracted at that fall, per second of the episode it cuts short
             (``"chase"`` mode; not in the paper; 0).
-        action_repeat: 0.002 s simulation steps per env step (1: control at 500 Hz).
+        action_repeat: 0.002 s simulation steps per env step (1: control at 500 Hz); it also
+            scales the wall time of ``max_steps`` (above) and ``metadata["render_fps"]``.
         escapee: the dot-bot's numbers.
         render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (GUI).
         render_size: ``(width, height)`` of rgb_array frames.
         num_solver_iterations: PyBullet solver iterations (PyBullet's default 50).
         progress_discount: ``"paper"`` (Eq. 1: the heading discount on every distance change) or
             ``"gains"`` (on gains only; a loss counts in full. Not in the paper).
+        max_cycles: PettingZoo's name for ``max_steps`` (its ``max_cycles_test``); give one of the two.
     """
 
     metadata = {
         "name": "chase_escape_v0",
-        "render_modes": ["human", "rgb_array"],
-        "render_fps": 50,
+        # rgb_array first: PettingZoo's render_test makes a human env, then one env per mode while
+        # the first is still alive, and PyBullet allows one GUI per process
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 50,  # per instance: 1 / (0.002 s x action_repeat)
         "is_parallelizable": True,
     }
 
@@ -99,8 +105,14 @@ class ChaseEscapeEnv(ParallelEnv):
         num_solver_iterations: int = 50,
         fall_time_penalty: float = 0.0,
         progress_discount: str = "paper",
+        max_cycles: int | None = None,
     ) -> None:
         self._keywords = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        if max_cycles is not None:  # PettingZoo's name for the episode length (its max_cycles_test)
+            if max_steps is not None and max_steps != max_cycles:
+                raise ValueError(f"max_cycles: the same as max_steps (env steps), give one; got {max_cycles!r} "
+                                 f"and max_steps={max_steps!r}")  # fmt: skip
+            max_steps = max_cycles
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -125,6 +137,8 @@ class ChaseEscapeEnv(ParallelEnv):
         )  # fmt: skip
         g = self.game
         self.mode, self.max_steps, self.dt, self.action_repeat = g.mode, g.max_steps, g.dt, g.action_repeat
+        # frames come once per env step: the instance's rate follows action_repeat (class default: 500 Hz / 10)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         self.catch_bonus, self.pose_weight, self.fall_penalty = g.catch_bonus, g.pose_weight, g.fall_penalty
         self.world, self.chaser, self.escapee = g.world, g.chaser, g.escapee
 
@@ -161,12 +175,8 @@ class ChaseEscapeEnv(ParallelEnv):
             raise TypeError(f"reset(options=...): expected a dict such as {{'d_min': 0.6}} or None, got {options!r}")
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
-        d_min = self.default_d_min
-        for key, value in (options or {}).items():
-            if key == "d_min":
-                d_min = _check_d_min(value)
-            else:
-                warnings.warn(f"reset(options=...): unknown key {key!r} ignored; known: {RESET_OPTIONS}", stacklevel=2)
+        # Other keys are ignored, as Gymnasium envs do (PettingZoo's own tests pass one of their own).
+        d_min = self.default_d_min if "d_min" not in (options or {}) else _check_d_min(options["d_min"])
         first = self.game.reset(self._rng, d_min)
         self.agents = self.possible_agents[:]
         self._ended = None
@@ -174,7 +184,8 @@ class ChaseEscapeEnv(ParallelEnv):
         if self.render_mode is not None:
             self._record_trails(first)
         info = first.info()
-        return self._observations(first), {CHASER: dict(info), ESCAPEE: dict(info)}
+        infos = {CHASER: info | dict.fromkeys(CHASER_TERMS, 0.0), ESCAPEE: info | dict.fromkeys(ESCAPEE_TERMS, 0.0)}
+        return self._observations(first), infos
 
     def step(self, actions: dict[str, Any]):
         if self._ended is not None:
@@ -239,6 +250,8 @@ class ChaseEscapeEnv(ParallelEnv):
         if self.render_mode is None:
             warnings.warn("render() called with render_mode=None; pass render_mode='rgb_array'", stacklevel=2)
             return None
+        if not self._trails[0]:
+            raise RuntimeError("render(): call reset() first; there is no episode to draw yet")
         self._show_markers()
         if self.render_mode == "human":
             return None

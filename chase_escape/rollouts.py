@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .actors import Actor, escapee_name
-from .env import ChaseEscapeEnv
+from .pettingzoo_env import ChaseEscapeEnv
 from .records import CHASER, ESCAPEE, ESCAPEE_TIMEOUT, Episode, EpisodeSpec, Transition
 from .world import SIM_TIMESTEP
 
