@@ -234,8 +234,26 @@ def _spaces(args: argparse.Namespace) -> int:
     return 0
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (episode counts), refused before any work starts."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage mistakes as the CLI's other errors: one line, exit status 2, before any work."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"chase-escape: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="chase-escape", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="chase-escape", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="record a scripted episode as a video")
@@ -251,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a saved .npz policy or a chaser name ('pursuit', 'stand', registered ones)")  # fmt: skip
     ev.add_argument("--escapee", action="append", help="escapee name (repeat for an ensemble); default static")
     ev.add_argument("--mode", choices=("chase", "escape"), default="chase")
-    ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--episodes", type=positive_int, default=20)
     ev.add_argument("--max-steps", type=int, help="episode length (default: the scenario's)")
     ev.add_argument("--action-repeat", type=int,
                     help="simulation steps per env step (default: the policy's own; else 1)")  # fmt: skip
@@ -273,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a config field")
     tr.add_argument("--list-fields", action="store_true", help="print the config fields and exit")
     tr.add_argument("--max-iterations", type=int, help="stop after this many iterations (resume later)")
-    tr.add_argument("--eval-episodes", type=int, default=20, help="episodes per final evaluation")
+    tr.add_argument("--eval-episodes", type=positive_int, default=20, help="episodes per final evaluation")
     tr.add_argument("--no-report", action="store_true", help="skip the final evaluation, plot and video")
     tr.set_defaults(func=_train)
 
@@ -297,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="a chaser row: LABEL=PATH (a policy .npz or a run folder) or 'pursuit' "
                               "(repeat)")  # fmt: skip
         cmd.add_argument("--robot", choices=sorted(CHASERS), help="chaser robot (default: the one the policies name)")
-        cmd.add_argument("--episodes", type=int, default=100, help="episodes per table entry (paper: 100)")
+        cmd.add_argument("--episodes", type=positive_int, default=100, help="episodes per table entry (paper: 100)")
         cmd.add_argument("--out", default=f"runs/{name}", help="folder for the JSON and markdown (and PNG)")
         cmd.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
         cmd.add_argument("--workers", type=int, default=2)
@@ -318,7 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep_cmd = sub.add_parser("reproduce", help="train the paper's chasers with equal budgets, then its tables")
     rep_cmd.add_argument("--robot", choices=("agile", "laikago"), default="agile")
     rep_cmd.add_argument("--out", default="runs/reproduce")
-    rep_cmd.add_argument("--episodes", type=int, default=100, help="episodes per table entry")
+    rep_cmd.add_argument("--episodes", type=positive_int, default=100, help="episodes per table entry")
     rep_cmd.add_argument("--budget-scale", type=float, default=1.0,
                          help="multiply the CMA-ES iterations by this (e.g. 0.1 to try it; the actor-critic "
                               "runs follow pi_adversary's wall-clock)")  # fmt: skip

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import tempfile
 import threading
 import time
@@ -141,38 +142,90 @@ print(nodes, [e.returns for e in got.episodes] == [e.returns for e in serial.epi
 """
 
 
+class _RayProcesses:
+    """``ray start ... --block`` processes this test started, each the leader of a session of its
+    own: stopping one (SIGTERM, which makes Ray drain and stop the processes it started; then
+    SIGKILL to whatever is left in that session) touches nothing else on the machine. Never
+    ``ray stop``, which stops every Ray process of the user."""
+
+    def __init__(self, ray_cli: str, env: dict[str, str]) -> None:
+        self.ray_cli, self.env = ray_cli, env
+        self.started: list[subprocess.Popen] = []
+
+    def run(self, *args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+        return subprocess.run([self.ray_cli, *args], env=self.env, capture_output=True, text=True, timeout=timeout)
+
+    def start(self, *args: str) -> subprocess.Popen:
+        cmd = [self.ray_cli, "start", *args, "--block", "--disable-usage-stats"]
+        proc = subprocess.Popen(cmd, env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True)  # fmt: skip
+        self.started.append(proc)
+        return proc
+
+    def wait_for_nodes(self, address: str, nodes: int, timeout: float = 180) -> None:
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            status = self.run("status", f"--address={address}", timeout=60)
+            active = status.stdout.split("Active:")[-1].split("Pending:")[0] if "Active:" in status.stdout else ""
+            if status.returncode == 0 and active.count("node_") >= nodes:
+                return
+            time.sleep(1.0)
+        raise AssertionError(f"{address}: {nodes} Ray nodes did not come up; last status: {status.stderr[-1500:]}")
+
+    def stop(self, proc: subprocess.Popen) -> None:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=90)
+            except subprocess.TimeoutExpired:
+                pass
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # the session's stragglers, if any
+        except ProcessLookupError:
+            pass
+        proc.wait(timeout=30)
+
+    def stop_all(self) -> None:
+        for proc in reversed(self.started):
+            self.stop(proc)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def test_evaluate_and_the_cli_trainer_join_a_two_node_ray_cluster(tmp_path):
     """`ray start --head` plus a second local node, as a user would start them (fresh HOME, Ray's
-    default token auth); `evaluate` joins by address and `chase-escape train` by RAY_ADDRESS."""
+    default token auth); `evaluate` joins by address and `chase-escape train` by RAY_ADDRESS.
+    A Ray head that the test did not start (the user's own, its own temp dir) survives the test's
+    cleanup and still answers."""
     import shutil
-    import socket
-    import subprocess
     import sys
     from pathlib import Path
 
     ray_cli = Path(sys.executable).with_name("ray")
-    if not ray_cli.exists():
-        ray_cli = shutil.which("ray")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    ray_cli = str(ray_cli) if ray_cli.exists() else shutil.which("ray")
     home = tmp_path / "home"
     home.mkdir()
     env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")} | {"HOME": str(home)}
-    address = f"127.0.0.1:{port}"
-    temp = tempfile.mkdtemp(prefix="ce-cl-")  # short: Ray's socket paths must fit in 107 bytes
-
-    def ray(*args):
-        return subprocess.run([str(ray_cli), *args], env=env, capture_output=True, text=True, timeout=180)
-
+    users = _RayProcesses(ray_cli, env)  # stands in for a user's cluster beside the suite
+    ours = _RayProcesses(ray_cli, env)
+    port, user_port = _free_port(), _free_port()
+    address, user_address = f"127.0.0.1:{port}", f"127.0.0.1:{user_port}"
+    temp, user_temp = tempfile.mkdtemp(prefix="ce-cl-"), tempfile.mkdtemp(prefix="ce-us-")  # short socket paths
     try:
-        token = ray("get-auth-token", "--generate")  # Ray 2.61 refuses to start a head without one
+        token = ours.run("get-auth-token", "--generate")  # Ray 2.61 refuses to start a head without one
         assert token.returncode == 0, token.stderr[-2000:]
-        head = ray("start", "--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false",
-                   f"--temp-dir={temp}", "--disable-usage-stats")  # fmt: skip
-        assert head.returncode == 0, head.stderr[-2000:]
-        node = ray("start", f"--address={address}", "--num-cpus=1", "--disable-usage-stats")
-        assert node.returncode == 0, node.stderr[-2000:]
+        users.start("--head", f"--port={user_port}", "--num-cpus=1", "--include-dashboard=false",
+                    f"--temp-dir={user_temp}")  # fmt: skip
+        ours.start("--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false", f"--temp-dir={temp}")
+        ours.wait_for_nodes(address, 1)
+        ours.start(f"--address={address}", "--num-cpus=1")
+        ours.wait_for_nodes(address, 2)
         proc = subprocess.run([sys.executable, "-c", _CLUSTER_SCRIPT, address], env=env, capture_output=True,
                               text=True, timeout=240)  # fmt: skip
         assert proc.returncode == 0, proc.stderr[-3000:]
@@ -185,6 +238,13 @@ def test_evaluate_and_the_cli_trainer_join_a_two_node_ray_cluster(tmp_path):
         )  # fmt: skip
         assert train.returncode == 0, train.stderr[-3000:]
         assert (out / "chaser.npz").exists()
+        ours.stop_all()
+        assert all(p.poll() is not None for p in ours.started)
+        assert ours.run("status", f"--address={address}", timeout=60).returncode != 0  # ours is gone
+        users.wait_for_nodes(user_address, 1, timeout=60)  # the user's head still answers
+        assert users.started[0].poll() is None
     finally:
-        ray("stop", "--force")
+        ours.stop_all()
+        users.stop_all()
         shutil.rmtree(temp, ignore_errors=True)
+        shutil.rmtree(user_temp, ignore_errors=True)

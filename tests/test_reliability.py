@@ -144,6 +144,7 @@ def test_cli_usage_errors_are_one_line(tmp_path):
         (["train", "--preset", "smoke", "--out", str(tmp_path / "nothing"), "--resume"], "no checkpoint.npz"),
         (["eval", "--chaser", "unicycle", "--episodes", "2", "--workers", "0"], "workers: expected"),
     ]
+    cases.append((["sine", "--policy", "p=pursuit", "--episodes", "0"], "argument --episodes: expected an integer"))
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
     cases += [(_train_args(a_file), "cannot use it as a run folder"),
@@ -155,6 +156,26 @@ def test_cli_usage_errors_are_one_line(tmp_path):
         assert len(lines) == 1 and message in lines[0], (args, proc.stderr)
     proc = _cli(*_train_args(a_file), "--debug")
     assert "Traceback" in proc.stderr
+
+
+@pytest.mark.parametrize("command", [["eval", "--chaser", "unicycle"], ["sine", "--policy", "p=pursuit"],
+                                     ["unseen", "--policy", "p=pursuit", "--escapees", "flee"],
+                                     ["cross-eval", "--policy", "p=pursuit", "--adversaries", "flee"], ["reproduce"],
+                                     ["train", "--preset", "smoke", "--eval-episodes"]])  # fmt: skip
+def test_episode_counts_are_refused_by_the_argument_parser(command, capsys, tmp_path, monkeypatch):
+    """Before a progress bar, a worker or a run folder: one line, exit status 2."""
+    from chase_escape.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    flag = command[-1] if command[-1].startswith("--") else "--episodes"
+    base = command[:-1] if flag != "--episodes" else command
+    for bad in ("0", "-3", "two"):
+        with pytest.raises(SystemExit) as stop:
+            main([*base, flag, bad])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert stop.value.code == 2 and len(err) == 1, err
+        assert err[0].startswith(f"chase-escape: error: argument {flag}: expected an integer >= 1, got")
+    assert not list(tmp_path.iterdir())
 
 
 # --- signals: workers die with the trainer -------------------------------------------------------
