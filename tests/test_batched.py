@@ -115,6 +115,7 @@ def test_the_executors_batch_kinematic_tasks_and_give_the_single_env_episodes():
     _assert_same(run_tasks(plain), [mixed[0], *mixed[2:]])
 
 
+@pytest.mark.slow
 def test_cmaes_training_is_the_same_batched_or_not(tmp_path):
     rows = {}
     for batched in (True, False):
@@ -228,6 +229,7 @@ def test_a_long_chunk_runs_as_consecutive_batches_with_the_same_episodes():
     _assert_same(single, rollout_batch(kw, chasers, escapees, seeds, max_batch=None))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chaser", ["unicycle", "agile"])
 def test_episodes_sharing_weights_are_the_single_env_episodes(chaser):
     """A CMA-ES population's layout: each candidate's rollouts (equal weights, separate objects,

@@ -98,6 +98,7 @@ def test_a_hostile_checkpoint_is_refused_without_running_it(tmp_path, kind):
     _resume(kind, run).close()
 
 
+@pytest.mark.slow
 def test_the_cli_refuses_an_old_pickled_checkpoint_in_one_line(tmp_path):
     run, marker = tmp_path / "run", tmp_path / "pwned"
     _cmaes_run(run)
@@ -116,6 +117,7 @@ def test_the_cli_refuses_an_old_pickled_checkpoint_in_one_line(tmp_path):
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_a_hostile_sb3_model_zip_is_resumed_without_unpickling(tmp_path):
     """SB3's own ``load`` would cloudpickle.loads the zip's ``data`` entries; the trainer reads tensors
     and JSON counters only."""

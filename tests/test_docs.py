@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -16,6 +18,7 @@ def test_custom_escapee_example_runs():
     assert "ChaserEnv drew:" in out.stdout and "episodes 8:" in out.stdout
 
 
+@pytest.mark.slow
 def test_readme_python_blocks_run(tmp_path):
     text = (ROOT / "README.md").read_text()
     blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]

@@ -39,6 +39,7 @@ def test_pool_matches_serial(policy, serial_result, workers):
         assert _returns(evaluate(ENV, policy, ESCAPEES, episodes=12, executor=ex)) == serial_result
 
 
+@pytest.mark.slow
 def test_ray_matches_serial(policy, serial_result, tmp_path):
     ex = RayExecutor(workers=2, temp_dir=tmp_path / "ray")
     try:
@@ -55,6 +56,7 @@ def test_laikago_pool_matches_serial():
         assert _returns(evaluate(kw, chaser, ["flee", "random"], episodes=4, executor=ex)) == serial
 
 
+@pytest.mark.slow
 def test_killed_pool_worker_does_not_lose_the_evaluation(policy):
     episodes = 120  # episode by episode (batched=False): batched, they could all end before the kill
     expected = _returns(evaluate(ENV, policy, ESCAPEES, episodes=episodes, batched=False))
@@ -101,6 +103,7 @@ print("SAME" if same else "DIFFERENT")
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order", ["chase-escape-first", "ray-first"])
 def test_ray_starts_on_a_fresh_machine(tmp_path, order):
     """A user with a fresh HOME and no RAY_* variables gets a working local Ray, whether or not
@@ -198,6 +201,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_evaluate_and_the_cli_trainer_join_a_two_node_ray_cluster(tmp_path):
     """`ray start --head` plus a second local node, as a user would start them (fresh HOME, Ray's
     default token auth); `evaluate` joins by address and `chase-escape train` by RAY_ADDRESS.

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 
+import pytest
+
 from chase_escape.executors import ProcessExecutor
 from chase_escape_baselines.grid import grid_points, grid_search
 
@@ -16,6 +18,7 @@ def test_grid_points_are_the_product():
     assert len(grid_points({"a": ["1", "2"], "b": ["x", "y", "z"]})) == 6
 
 
+@pytest.mark.slow
 def test_grid_search_through_the_pool(tmp_path):
     grid = {"actor_lr": ["0.01", "0.0001"], "n_critics": ["1", "2"]}
     with ProcessExecutor(workers=2) as pool:

@@ -339,6 +339,7 @@ def test_gait_normalised_mirrored_laikago_run_resumes_exactly(tmp_path):
 
 
 # --- the benchmark ------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_learning_speed_benchmark_runs_end_to_end_and_tabulates(tmp_path):
     import subprocess
     import sys
@@ -361,6 +362,7 @@ def test_learning_speed_benchmark_runs_end_to_end_and_tabulates(tmp_path):
     assert again.returncode == 0 and "| normed |" in again.stdout
 
 
+@pytest.mark.slow
 def test_learning_speed_budget_in_simulation_steps(tmp_path):
     import subprocess
     import sys
@@ -399,6 +401,7 @@ def test_learning_speed_budget_in_simulation_steps(tmp_path):
     assert rows["ar2_seed0/copy.npz"] == rows["ar2_seed0"]  # a policy file of the folder, by its path
 
 
+@pytest.mark.slow
 def test_learning_speed_tests_run_the_default_physics_unless_asked_for_the_trained_one():
     """The transfer check: a chaser trained with 10 solver iterations is tested in PyBullet's 50
     (``--trained-physics``: in its own 10), on real Laikago episodes."""

@@ -6,6 +6,7 @@ import resource
 
 import numpy as np
 import pybullet as p
+import pytest
 
 import chase_escape
 
@@ -25,6 +26,7 @@ def _cycle(chaser):
     return client
 
 
+@pytest.mark.slow
 def test_create_close_cycles_release_clients_and_memory():
     for _ in range(5):  # warm-up: imports, allocator pools
         _cycle("laikago")

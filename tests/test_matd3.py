@@ -79,6 +79,7 @@ def test_exported_actor_matches_torch_and_survives_save_load(tmp_path):
     tr.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["maddpg", "matd3"])
 def test_learns_to_catch_on_the_unicycle(tmp_path, algo):
     tr = _trainer(tmp_path, algo=algo, episodes=60)

@@ -156,6 +156,7 @@ def _committed_rows(root: Path) -> list[str]:
 AGILE = Path(__file__).resolve().parents[1] / "docs" / "results" / "agile_reproduction"
 
 
+@pytest.mark.slow
 def test_the_three_table_commands_on_committed_policies(tmp_path, capsys):
     rows = _committed_rows(AGILE)
     common = ["--episodes", "4", "--executor", "serial"]
@@ -199,6 +200,7 @@ def test_reproduce_adds_scripted_pursuit_only_where_the_robot_takes_its_commands
     assert agile[-1] == "pursuit" and "pi_adversary" in agile
 
 
+@pytest.mark.slow
 def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_retrains_nothing(tmp_path):
     from chase_escape_baselines import reproduce
 

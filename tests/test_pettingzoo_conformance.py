@@ -118,6 +118,7 @@ print("render_test passed")
 """
 
 
+@pytest.mark.slow
 def test_pettingzoo_render_test_passes_on_a_display_of_its_own(tmp_path):
     """Under a private Xvfb (started here, stopped by its PID): PettingZoo's render_test opens
     ``render_mode="human"`` first, then every mode; a second GUI env is refused with a message."""

@@ -46,6 +46,7 @@ def _train_args(out, *extra):
 
 
 # --- run folders: one owner, only its own run ----------------------------------------------------
+@pytest.mark.slow
 def test_two_trainers_cannot_share_a_run_folder(tmp_path):
     out = tmp_path / "run"
     long = ("--set", "chase_iterations=100000,100000", "--set", "seed=1")
@@ -138,6 +139,7 @@ def test_bad_config_values_are_refused_before_a_folder_exists(tmp_path, assignme
     assert "Traceback" not in proc.stderr and not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_cli_usage_errors_are_one_line(tmp_path):
     cases = [
         (["train", "--preset", "smoke", "--out", str(tmp_path / "r"), "--max-iterations", "0"], "--max-iterations"),
@@ -204,6 +206,7 @@ def _start_on_the_pool(args, folder):
     return proc, _children(proc.pid)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL, signal.SIGINT])
 def test_a_signal_to_the_trainer_leaves_no_worker_alive(tmp_path, sig):
     args = _train_args(tmp_path / "run", "--set", "executor=pool", "--set", "chase_iterations=200,200",

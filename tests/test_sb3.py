@@ -9,6 +9,7 @@ from chase_escape import MLPPolicy, evaluate
 from chase_escape_baselines.algorithms import default_config, make_algorithm
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo,steps", [("sb3-ppo", 2048), ("sb3-sac", 300)])  # PPO rolls out 2048 steps at a time
 def test_sb3_trains_exports_and_resumes(tmp_path, algo, steps):
     cfg = default_config(algo).override([f"total_steps={2 * steps}", f"chunk_steps={steps}", "eval_episodes=2",

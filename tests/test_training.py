@@ -86,6 +86,7 @@ GAIT = ("--set", "chaser=laikago", "--set", "policy=gait", "--set", "symmetry_we
         "--set", "fall_penalty=1", *LEVERS)  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("options", [(), LEVERS, GAIT], ids=["paper-options", "learning-speed-options", "laikago-gait"])
 def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path, options):
     full, killed = tmp_path / "full", tmp_path / "killed"
@@ -110,6 +111,7 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path, options
         assert np.array_equal(a.obs_std, b.obs_std)
 
 
+@pytest.mark.slow
 def test_stopping_and_resuming_in_process_is_exact(tmp_path):
     cfg = preset("smoke")
     whole = make_algorithm("cmaes-adversarial", cfg, tmp_path / "whole")
@@ -149,6 +151,7 @@ def test_config_overrides_parse_by_type():
         CMAESConfig(generations=3, chase_iterations=(1, 2))
 
 
+@pytest.mark.slow
 def test_cmaes_on_the_unicycle_beats_random_init_by_a_margin(tmp_path):
     cfg = preset("smoke").override(["chase_iterations=15,1", "chaser_popsize=12", "max_steps=1000",
                                     "chase_rollouts=2", "eval_every=100"])  # fmt: skip
