@@ -31,6 +31,7 @@ import numpy as np
 
 from .bounds import observation_bounds
 from .geometry import Pose2D
+from .keywords import check_game_keywords
 from .records import CHASER, ESCAPEE
 from .rewards import check_progress_discount
 from .robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
@@ -84,18 +85,18 @@ class BatchedGame:
                 f"BatchedGame: expected a kinematic chaser ('unicycle', 'agile'), got {self.chaser_config.name!r}"
             )
         self.agile = isinstance(self.chaser_config, AgileConfig)
-        if mode not in ("chase", "escape"):
-            raise ValueError(f"mode: expected one of ('chase', 'escape'), got {mode!r}")
-        if int(action_repeat) < 1:
-            raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
+        # the single env's checks, so both refuse the same values with the same message
+        mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat = check_game_keywords(
+            mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat
+        )
         self.scenario = scenario_config(scenario)
-        self.max_steps = int(max_steps if max_steps is not None else self.scenario.max_steps)
-        self.default_d_min = float(d_min)
+        self.max_steps = max_steps if max_steps is not None else self.scenario.max_steps
+        self.default_d_min = d_min
         self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
         self.mode = mode
-        self.fall_penalty, self.fall_time_penalty = float(fall_penalty), float(fall_time_penalty)
+        self.fall_penalty, self.fall_time_penalty = fall_penalty, fall_time_penalty
         self.progress_discount = check_progress_discount(progress_discount)
-        self.action_repeat = int(action_repeat)
+        self.action_repeat = action_repeat
         self.dt = SIM_TIMESTEP * self.action_repeat
         self.escapee_config = escapee
         self.n = 0

@@ -21,12 +21,12 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .geometry import Pose2D, wrap_angle
+from .keywords import MODES
 from .rewards import chaser_reward, check_progress_discount, escapee_reward
 from .robots import DotBot, DotBotConfig
 from .scenarios import ScenarioConfig
 from .world import SIM_TIMESTEP, SPHERE, World
 
-MODES = ("chase", "escape")
 #: Why an episode ended (``GameStep.end_reason``); ``None`` while it goes on.
 END_REASONS = ("chaser fell", "escapee caught", "escapee escaped", "time limit", "physics error")
 

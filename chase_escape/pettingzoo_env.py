@@ -30,8 +30,6 @@ changes. See ``docs/env.md`` for the full reference.
 
 from __future__ import annotations
 
-import math
-import numbers
 import warnings
 from typing import Any
 
@@ -41,7 +39,8 @@ from pettingzoo import ParallelEnv
 
 from . import render as _render
 from .bounds import observation_bounds, state_bounds
-from .game import MODES, ChaseEscapeGame, GameStep
+from .game import ChaseEscapeGame, GameStep
+from .keywords import check_d_min, check_game_keywords
 from .records import CHASER, ESCAPEE
 from .rewards import CHASER_TERMS, ESCAPEE_TERMS
 from .robots import DotBotConfig, chaser_config
@@ -113,25 +112,20 @@ class ChaseEscapeEnv(ParallelEnv):
                 raise ValueError(f"max_cycles: the same as max_steps (env steps), give one; got {max_cycles!r} "
                                  f"and max_steps={max_steps!r}")  # fmt: skip
             max_steps = max_cycles
-        if mode not in MODES:
-            raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+        mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat = check_game_keywords(
+            mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat
+        )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode: expected None, 'rgb_array' or 'human', got {render_mode!r}")
-        if int(action_repeat) < 1:
-            raise ValueError(f"action_repeat: expected an integer >= 1, got {action_repeat!r}")
-        max_steps = _check_max_steps(max_steps)
         self.render_size = _check_render_size(render_size)
-        for name, value in (("fall_penalty", fall_penalty), ("fall_time_penalty", fall_time_penalty)):
-            if not (isinstance(value, numbers.Real) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
         self.chaser_config = chaser_config(chaser)
         self.scenario = scenario_config(scenario)
-        self.default_d_min = _check_d_min(d_min)
+        self.default_d_min = d_min
         self.render_mode = render_mode
         # Headless, the robot's visual meshes are never drawn: skip them (most of an env's memory).
         self.game = ChaseEscapeGame(
             self.chaser_config, self.scenario, mode, max_steps if max_steps is not None else self.scenario.max_steps,
-            self.default_d_min, catch_bonus, pose_weight, fall_penalty, int(action_repeat), escapee,
+            self.default_d_min, catch_bonus, pose_weight, fall_penalty, action_repeat, escapee,
             fall_time_penalty, gui=render_mode == "human", num_solver_iterations=num_solver_iterations,
             visuals=render_mode is not None, progress_discount=progress_discount,
         )  # fmt: skip
@@ -176,7 +170,7 @@ class ChaseEscapeEnv(ParallelEnv):
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
         # Other keys are ignored, as Gymnasium envs do (PettingZoo's own tests pass one of their own).
-        d_min = self.default_d_min if "d_min" not in (options or {}) else _check_d_min(options["d_min"])
+        d_min = self.default_d_min if "d_min" not in (options or {}) else check_d_min(options["d_min"])
         first = self.game.reset(self._rng, d_min)
         self.agents = self.possible_agents[:]
         self._ended = None
@@ -336,13 +330,6 @@ def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray
     return np.minimum(np.maximum(arr, -1.0), 1.0)
 
 
-def _check_max_steps(value: Any) -> int | None:
-    whole = isinstance(value, (numbers.Integral, float)) and not isinstance(value, bool) and float(value).is_integer()
-    if value is not None and not (whole and value >= 1):
-        raise ValueError(f"max_steps: expected an integer >= 1 (env steps) or None, got {value!r}")
-    return None if value is None else int(value)
-
-
 def _check_render_size(size: Any) -> tuple[int, int]:
     try:
         w, h = size
@@ -352,16 +339,6 @@ def _check_render_size(size: Any) -> tuple[int, int]:
     if not ok:
         raise ValueError(f"render_size: expected (width, height), two integers from 1 to 4096 pixels, got {size!r}")
     return int(w), int(h)
-
-
-def _check_d_min(value: Any) -> float:
-    try:
-        d_min = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"d_min: expected a positive number of metres, got {value!r}") from None
-    if not (math.isfinite(d_min) and d_min > 0):
-        raise ValueError(f"d_min: expected a positive finite number of metres, got {value!r}")
-    return d_min
 
 
 __all__ = ["CHASER", "ESCAPEE", "ChaseEscapeEnv", "LaikagoConfig"]

@@ -88,6 +88,26 @@ def test_bad_constructor_and_reset_arguments(make_env):
     env.step(GOOD)
 
 
+BAD_KEYWORDS = [({"d_min": -1.0}, "d_min: expected a positive finite"),
+                ({"d_min": "far"}, "d_min: expected a positive"),
+                ({"fall_penalty": -5}, "fall_penalty: expected a finite number >= 0"),
+                ({"fall_time_penalty": float("nan")}, "fall_time_penalty: expected"),
+                ({"max_steps": 2.5}, "max_steps: expected an integer >= 1"), ({"max_steps": 0}, "max_steps: expected"),
+                ({"action_repeat": 0}, "action_repeat: expected an integer >= 1"),
+                ({"action_repeat": 2.5}, "action_repeat: expected an integer >= 1"),
+                ({"mode": "flee"}, "mode: expected one of")]  # fmt: skip
+
+
+@pytest.mark.parametrize("chaser", ["unicycle", "agile"])
+@pytest.mark.parametrize("bad, message", BAD_KEYWORDS)
+def test_the_batched_api_refuses_what_parallel_env_refuses_with_the_same_message(chaser, bad, message):
+    with pytest.raises((ValueError, TypeError), match=message) as single:
+        chase_escape.parallel_env(chaser=chaser, **bad)
+    with pytest.raises((ValueError, TypeError), match=message) as batched:
+        chase_escape.BatchedParallelEnv(2, chaser=chaser, **bad)
+    assert str(single.value) == str(batched.value) and type(single.value) is type(batched.value)
+
+
 def test_physics_blow_up_never_yields_nan(make_env):
     import pybullet as p
 

@@ -75,7 +75,7 @@ def test_no_import_cycle_in_the_packages():
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
-@pytest.mark.parametrize("module", ["rewards", "metrics", "scenarios", "geometry", "records", "checkpoint"])
+@pytest.mark.parametrize("module", ["rewards", "metrics", "scenarios", "geometry", "records", "checkpoint", "keywords"])
 def test_pure_modules_load_no_simulator(module):
     code = (f"import sys, chase_escape.{module}; "
             "print([m for m in ('pybullet', 'pettingzoo', 'gymnasium', 'torch') if m in sys.modules])")  # fmt: skip
