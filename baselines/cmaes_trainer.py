@@ -40,6 +40,8 @@ from chase_escape.records import EpisodeSpec
 from chase_escape.robots import DotBot, chaser_dims
 from chase_escape.world import SIM_TIMESTEP
 
+from .base import RunError
+from .checkpoint_format import CHECKPOINT
 from .cmaes import CMAES, cmaes_from_tree, cmaes_to_tree
 from .config import CMAESConfig
 from .plots import learning_curve
@@ -120,7 +122,11 @@ class CMAESTrainer:
         self.folder = RunFolder(self.run_dir, algo, config, resume)
         try:
             if resume:
-                self.state: TrainState = TrainState.from_tree(self.folder.load_checkpoint())
+                tree = self.folder.load_checkpoint()
+                try:
+                    self.state: TrainState = TrainState.from_tree(tree)
+                except (KeyError, TypeError, ValueError, AttributeError) as exc:  # a tree of another shape
+                    raise RunError(f"{self.run_dir / CHECKPOINT}: not a {algo} trainer state ({exc!r})") from None
             else:
                 self.state = TrainState(rng=np.random.default_rng(config.seed), chaser_params=np.zeros(0), algo=algo,
                                         obs_rms=RunningMeanStd(self.obs_dim) if config.obs_norm else None)  # fmt: skip

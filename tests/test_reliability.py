@@ -99,6 +99,9 @@ def test_a_foreign_checkpoint_is_refused(tmp_path):
     checkpoint_format.save(adv / "checkpoint.npz", {"not": "a trainer"})
     with pytest.raises(RunError, match="not a trainer checkpoint"):
         make_algorithm("cmaes-adversarial", SMOKE, adv, resume=True)
+    checkpoint_format.save(adv / "checkpoint.npz", {"algo": "cmaes-adversarial", "state": {"stage": 1}})
+    with pytest.raises(RunError, match="not a cmaes-adversarial trainer state"):
+        make_algorithm("cmaes-adversarial", SMOKE, adv, resume=True)
 
 
 @pytest.mark.parametrize("damage", ["truncated", "empty", "garbage"])
