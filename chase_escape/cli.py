@@ -206,6 +206,14 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace) -> int:
+    study = _baselines_module("study")
+    seeds = study.parse_seeds(args.seeds)
+    print(study.run_study(args.out, args.robot, seeds, args.budget_scale, args.set, args.episodes,
+                          args.best_response, args.workers))  # fmt: skip
+    return 0
+
+
 def _baselines_module(name: str):
     _baselines()
     return importlib.import_module(f"chase_escape_baselines.{name}")
@@ -345,6 +353,19 @@ def build_parser() -> argparse.ArgumentParser:
                          help="override a field of every CMA-ES run's config")  # fmt: skip
     rep_cmd.set_defaults(func=_reproduce)
 
+    st = sub.add_parser("study", help="every reproduce row on several seeds; pooled, best-response tests; intervals")
+    st.add_argument("--robot", choices=("agile", "laikago"), default="agile")
+    st.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,2,5 (one reproduce folder each)")
+    st.add_argument("--out", default="runs/study")
+    st.add_argument("--episodes", type=positive_int, default=100, help="episodes per test and chaser")
+    st.add_argument("--budget-scale", type=float, default=1.0, help="as reproduce's (0.02: the whole study in minutes)")
+    st.add_argument("--best-response", choices=("study", "smoke"), default="study",
+                    help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 20 iterations)")  # fmt: skip
+    st.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
+    st.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="override a field of every CMA-ES run's config")  # fmt: skip
+    st.set_defaults(func=_study)
+
     esc = sub.add_parser("escapees", help="list the escapee names")
     esc.set_defaults(func=_escapees)
     chs = sub.add_parser("chasers", help="list the chaser policy names")
@@ -357,7 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
     for cmd in (ev, esc, chs, tr, *table_cmds):
         cmd.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                          help="import MODULE first (it may register escapees or chasers)")  # fmt: skip
-    for cmd in (demo, ev, tr, gr, esc, chs, spaces, rep_cmd, *table_cmds):
+    for cmd in (demo, ev, tr, gr, esc, chs, spaces, rep_cmd, st, *table_cmds):
         cmd.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     return parser
 
@@ -382,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         if args.command == "train":
             hint = f"; the last checkpoint is kept, continue with: {_resume_command()}"
-        elif args.command == "reproduce":  # it resumes every unfinished run by itself
+        elif args.command in ("reproduce", "study"):  # they resume every unfinished run by themselves
             hint = f"; every run keeps its last checkpoint, continue with: chase-escape {' '.join(sys.argv[1:])}"
         else:
             hint = ""

@@ -1,0 +1,110 @@
+"""Exploitability: how easily fresh adversaries beat a trained chaser (the seed study, issue 23).
+
+The standard robustness test of adversarial training, which none of the paper's tables has: for a
+final chaser, train K fresh escapees against it alone with LearnToEscape (CMA-ES on the dot-bot's
+2x64 MLP from random weights, ``escape`` mode so a fall does not end the rollout, the escapee's
+reward ``d_t - d_{t-1}``), then chase each of them in the held-out test's episodes (the ``unseen``
+scenario: a catch ends the episode, 20 s uncaught is an escape). A chaser that generalises is one a
+fresh adversary cannot beat easily: its **best-response escape rate** (episodes not caught, falls
+included) is low. The budget is a :class:`BestResponseConfig`, the same for every chaser.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from chase_escape.escapees import MLPEscapee, NamedEscapee
+from chase_escape.evaluation import evaluate, resolve_chaser
+from chase_escape.executors import EpisodeTask
+from chase_escape.policies import MLPPolicy
+from chase_escape.records import EpisodeSpec
+from chase_escape.robots import DotBot
+from chase_escape.world import SIM_TIMESTEP
+
+from .cmaes import CMAES
+
+
+@dataclass(frozen=True)
+class BestResponseConfig:
+    """LearnToEscape's budget per chaser and the test that follows (the same for every chaser)."""
+
+    escapees: int = 8  # K fresh escapees per chaser
+    popsize: int = 16
+    iterations: int = 20
+    rollouts: int = 1  # training rollouts per candidate
+    train_seconds: float = 4.0  # one escape-mode rollout
+    d_min: float = 0.75  # catch distance in training (harder for the escapee than the test's)
+    sigma0: float = 0.1
+    hidden: tuple[int, ...] = (64, 64)
+    test_episodes: int = 20  # chase episodes against each escapee (the unseen test's, 20 s)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("escapees", "popsize", "iterations", "rollouts", "test_episodes"):
+            if not getattr(self, name) >= (2 if name == "popsize" else 1):
+                raise ValueError(f"{name}: expected an integer >= {2 if name == 'popsize' else 1}, "
+                                 f"got {getattr(self, name)!r}")  # fmt: skip
+
+
+#: the study's budget, and a smoke size for tests
+PRESETS = {"study": BestResponseConfig(), "smoke": BestResponseConfig(escapees=2, popsize=8, iterations=6,
+                                                                        test_episodes=10)}  # fmt: skip
+
+
+def _escapee(params: np.ndarray, cfg: BestResponseConfig, k: int) -> MLPPolicy:
+    meta = {"robot": "dotbot", "role": "escapee", "d_min": cfg.d_min, "best_response": k}
+    return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, cfg.hidden, params, meta)
+
+
+def train_best_responses(chaser: Any, env_kwargs: dict[str, Any], cfg: BestResponseConfig,
+                         executor: Any) -> list[MLPPolicy]:  # fmt: skip
+    """K escapees trained against ``chaser`` alone (module docstring). ``env_kwargs``: the chaser's
+    robot and control rate (``chaser``, ``action_repeat``); the scenario is ``learned``."""
+    repeat = int(env_kwargs.get("action_repeat", 1))
+    env_kw = {**env_kwargs, "scenario": "learned", "mode": "escape",
+              "max_steps": max(1, round(cfg.train_seconds / (SIM_TIMESTEP * repeat)))}  # fmt: skip
+    chaser = resolve_chaser(chaser)
+    rng = np.random.default_rng(cfg.seed)
+    dim = _escapee(None, cfg, 0).num_params
+    cmas = [CMAES(rng.normal(0.0, cfg.sigma0, dim), cfg.sigma0, cfg.popsize, int(rng.integers(2**31)))
+            for _ in range(cfg.escapees)]  # fmt: skip
+    for _ in range(cfg.iterations):
+        seeds = [[int(rng.integers(2**31)) for _ in range(cfg.rollouts)] for _ in cmas]
+        asked = [cma.ask() for cma in cmas]
+        tasks = [EpisodeTask(env_kw, EpisodeSpec(chaser, NamedEscapee(f"br{k}", MLPEscapee(_escapee(x, cfg, k))),
+                                                 seed, {"d_min": cfg.d_min}))
+                 for k, candidates in enumerate(asked) for x in candidates for seed in seeds[k]]  # fmt: skip
+        returns = np.array([e.returns["escapee_0"] for e in executor.map(tasks)])
+        per = returns.reshape(cfg.escapees, cfg.popsize, cfg.rollouts).mean(axis=2)
+        for cma, fitness in zip(cmas, per):
+            cma.tell(fitness)
+    return [_escapee(cma.mean, cfg, k) for k, cma in enumerate(cmas)]
+
+
+def escape_rate(chaser: Any, env_kwargs: dict[str, Any], escapees: list[Any], episodes: int, executor: Any,
+                seed: int = 4_000_000) -> dict[str, Any]:  # fmt: skip
+    """Chase each escapee for ``episodes`` held-out-test episodes (``unseen``: a catch ends it, 20 s
+    is an escape); the share not caught (falls count: the escapee got away), per escapee and pooled."""
+    repeat = int(env_kwargs.get("action_repeat", 1))
+    test_kw = {**env_kwargs, "scenario": "unseen", "mode": "chase", "max_steps": max(1, 10_000 // repeat)}
+    per = []
+    for k, escapee in enumerate(escapees):
+        spec = escapee if not isinstance(escapee, MLPPolicy) else NamedEscapee(f"br{k}", MLPEscapee(escapee))
+        summary = evaluate(test_kw, chaser, spec, episodes, seed + 1000 * k, executor).summary
+        per.append({"catch_rate": summary["catch_rate"], "fall_rate": summary["fall_rate"],
+                    "not_caught": 100.0 - summary["catch_rate"]})  # fmt: skip
+    return {"escape_rate": float(np.mean([p["not_caught"] for p in per])), "per_escapee": per}
+
+
+def exploitability(chaser: Any, env_kwargs: dict[str, Any], cfg: BestResponseConfig, executor: Any) -> dict[str, Any]:
+    """:func:`train_best_responses`, then :func:`escape_rate` against them, with the budget used."""
+    escapees = train_best_responses(chaser, env_kwargs, cfg, executor)
+    result = escape_rate(chaser, env_kwargs, escapees, cfg.test_episodes, executor)
+    result["budget"] = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(cfg).items()}
+    return result
+
+
+__all__ = ["PRESETS", "BestResponseConfig", "escape_rate", "exploitability", "train_best_responses"]

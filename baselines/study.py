@@ -1,0 +1,187 @@
+"""The seed study (issue 23): does the adversary ensemble teach a chaser more than hand-designed
+environments do? Every row of :mod:`.reproduce` on several seeds at equal chaser budget, tested
+where no single run can tune to, aggregated with intervals (:mod:`.statistics`).
+
+::
+
+    out/
+      seed<s>/                      a ``reproduce`` folder per seed (every row, resumable)
+      evaluations/<row>_seed<s>.json    one per chaser, written once (a rerun skips it)
+      aggregate.json, aggregate.md, aggregate.png   rebuilt from the folders alone
+
+Per chaser (``pi_<row>`` of seed ``s``, and scripted pursuit):
+
+- ``unseen_pooled``: catch rate (%) in the held-out test against the **pooled held-out adversaries
+  of every seed** (each episode draws one), so a chaser meets the other seeds' adversaries as well
+  as its own; ``unseen_own``: against its own seed's held-out set only (the paper's Table II);
+- ``sine``: catch rate (%) on the paper's sine curves (Table II, top);
+- ``best_response_escape``: the rate (%) at which K fresh escapees trained against this chaser alone
+  escape it (:mod:`.best_response`; lower is better), ``best_response_held`` = 100 minus it.
+
+The aggregate gives, per metric and row, the mean and IQM over seeds with 95 % bootstrap intervals
+and the probability that pi_adversary beats the row, ``P(pi_adversary > row)`` with its interval.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from chase_escape.checkpoint import atomic_write_bytes
+
+from . import paper_tables, reproduce, statistics
+from .best_response import PRESETS, BestResponseConfig, exploitability
+
+#: the aggregate's metrics: higher is better for each (the probability of improvement reads so)
+METRICS = {
+    "unseen_pooled": "unseen catch, pooled held-out sets (%)",
+    "unseen_own": "unseen catch, own held-out set (%)",
+    "sine": "sine-curve catch (%)",
+    "best_response_held": "100 - best-response escape rate (%)",
+}
+REFERENCE = "pi_adversary"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"`` or ``"0,2,5"`` (or a mix) as a sorted list of distinct seeds."""
+    seeds: set[int] = set()
+    try:
+        for part in text.split(","):
+            lo, sep, hi = part.strip().partition("-")
+            seeds.update(range(int(lo), int(hi) + 1) if sep else [int(lo)])
+    except ValueError:
+        raise ValueError(f"--seeds: expected e.g. 0-4 or 0,2,5, got {text!r}") from None
+    if not seeds:
+        raise ValueError(f"--seeds: expected at least one seed, got {text!r}")
+    return sorted(seeds)
+
+
+def pooled_heldout(out: Path, seeds: list[int]) -> dict[int, list[str]]:
+    """Each seed's held-out adversaries (``seed<s>/adversary/heldout/*.npz``) as escapee specs."""
+    sets = {}
+    for s in seeds:
+        folder = out / f"seed{s}" / "adversary" / "heldout"
+        if not folder.is_dir():
+            raise ValueError(f"{folder}: no held-out adversaries (seed {s}'s pi_adversary has not finished)")
+        sets[s] = paper_tables.escapee_set([str(folder)])
+    return sets
+
+
+def evaluate_chaser(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldout: dict[int, list[str]],
+                    episodes: int, br: BestResponseConfig, executor: Any) -> dict[str, Any]:  # fmt: skip
+    """The module docstring's metrics for one chaser of seed ``seed``."""
+    pooled = [spec for s in sorted(heldout) for spec in heldout[s]]
+    unseen_pooled = paper_tables.unseen_test([entry], pooled, episodes, executor, robot)["rows"][entry.label]
+    unseen_own = paper_tables.unseen_test([entry], heldout[seed], episodes, executor, robot)["rows"][entry.label]
+    sine = paper_tables.sine_test([entry], episodes, executor, robot)["rows"][entry.label]
+    kwargs = entry.env_kwargs("learned", robot)
+    br_result = exploitability(entry.spec, {"chaser": kwargs["chaser"], "action_repeat": kwargs["action_repeat"]},
+                               _seeded(br, seed), executor)  # fmt: skip
+    return {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes,
+            "unseen_pooled": unseen_pooled["catch_rate"], "unseen_own": unseen_own["catch_rate"],
+            "sine": sine["catch_rate"], "best_response_escape": br_result["escape_rate"],
+            "best_response_held": 100.0 - br_result["escape_rate"], "best_response": br_result,
+            "pooled_adversaries": len(pooled), "fall_rates": {"unseen_pooled": unseen_pooled["fall_rate"],
+                                                               "sine": sine["fall_rate"]}}  # fmt: skip
+
+
+def _seeded(br: BestResponseConfig, seed: int) -> BestResponseConfig:
+    from dataclasses import replace
+
+    return replace(br, seed=br.seed + seed)
+
+
+def run_study(out: str | Path, robot: str = "agile", seeds: list[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
+              overrides: list[str] = (), episodes: int = 100, best_response: str | BestResponseConfig = "study",
+              workers: int = 2) -> str:  # fmt: skip
+    """Train every row on every seed (resuming), evaluate each chaser once, aggregate; the report."""
+    from chase_escape.executors import make_executor
+
+    out = Path(out)
+    br = PRESETS[best_response] if isinstance(best_response, str) else best_response
+    for seed in seeds:
+        print(f"=== seed {seed}", flush=True)
+        reproduce.train_all(out / f"seed{seed}", robot, budget_scale, list(overrides), seed)
+    heldout = pooled_heldout(out, list(seeds))
+    executor = make_executor("pool", workers=workers)
+    try:
+        for seed in seeds:
+            for entry in reproduce.chaser_rows(out / f"seed{seed}", robot):
+                path = out / "evaluations" / f"{entry.label}_seed{seed}.json"
+                if path.exists():
+                    continue
+                print(f"== evaluating {entry.label} of seed {seed}", flush=True)
+                result = evaluate_chaser(entry, robot, seed, heldout, episodes, br, executor)
+                atomic_write_bytes(path, json.dumps(result, indent=1).encode())
+    finally:
+        executor.close()
+    return aggregate(out)
+
+
+def aggregate(out: str | Path, reps: int = statistics.REPS) -> str:
+    """``aggregate.json`` / ``.md`` / ``.png`` from ``out/evaluations`` alone; the markdown."""
+    out = Path(out)
+    results = [json.loads(p.read_text()) for p in sorted((out / "evaluations").glob("*_seed*.json"))]
+    if not results:
+        raise ValueError(f"{out}: no evaluations/ yet: run the study first")
+    rows = sorted({r["row"] for r in results}, key=lambda r: (r != REFERENCE, r))
+    seeds = sorted({r["seed"] for r in results})
+    tables: dict[str, list[dict]] = {}
+    for metric in METRICS:
+        scores = {row: [[r[metric]] for r in results if r["row"] == row] for row in rows}
+        usable = {row: s for row, s in scores.items() if len(s) >= 2}
+        if REFERENCE in usable:
+            tables[metric] = statistics.summary_table(usable, REFERENCE, reps=reps)
+    summary = {"seeds": seeds, "rows": rows, "metrics": METRICS, "tables": tables, "reference": REFERENCE,
+               "per_run": [{k: r[k] for k in ("row", "seed", *METRICS)} for r in results]}  # fmt: skip
+    atomic_write_bytes(out / "aggregate.json", json.dumps(summary, indent=1).encode())
+    text = _markdown(summary)
+    atomic_write_bytes(out / "aggregate.md", text.encode())
+    _plot(summary, out / "aggregate.png")
+    return text
+
+
+def _markdown(summary: dict[str, Any]) -> str:
+    parts = [f"Seeds {summary['seeds']}; mean and IQM over seeds with 95 % stratified bootstrap intervals; "
+             f"P = P({REFERENCE} > row) with its interval (scipy.stats.bootstrap, percentile).\n"]  # fmt: skip
+    for metric, table in summary["tables"].items():
+        parts.append(f"\n### {METRICS[metric]}\n\n| row | seeds | mean [95 % CI] | IQM [95 % CI] | P [95 % CI] |\n"
+                     "|---|---|---|---|---|")  # fmt: skip
+        for r in table:
+            p = r.get(f"p_{REFERENCE}_better")
+            p_text = "" if p is None else f"{p:.2f} [{r[f'p_{REFERENCE}_better_ci'][0]:.2f}, " \
+                                          f"{r[f'p_{REFERENCE}_better_ci'][1]:.2f}]"  # fmt: skip
+            parts.append(f"| {r['row']} | {r['runs']} | {r['mean']:.1f} [{r['mean_ci'][0]:.1f}, {r['mean_ci'][1]:.1f}] "
+                         f"| {r['iqm']:.1f} [{r['iqm_ci'][0]:.1f}, {r['iqm_ci'][1]:.1f}] | {p_text} |")  # fmt: skip
+    return "\n".join(parts) + "\n"
+
+
+def _plot(summary: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = list(summary["tables"])
+    fig, axes = plt.subplots(1, max(1, len(metrics)), figsize=(4.2 * max(1, len(metrics)), 3.6), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        table = summary["tables"][metric]
+        for i, r in enumerate(table):
+            per_seed = [p[metric] for p in summary["per_run"] if p["row"] == r["row"]]
+            ax.plot([i] * len(per_seed), per_seed, "o", color="0.7", ms=4)
+            ax.errorbar(i, r["iqm"], yerr=[[r["iqm"] - r["iqm_ci"][0]], [r["iqm_ci"][1] - r["iqm"]]], fmt="s",
+                        color="C3" if r["row"] == REFERENCE else "C0", capsize=3)  # fmt: skip
+        ax.set_xticks(range(len(table)), [r["row"].removeprefix("pi_") for r in table], rotation=45, ha="right")
+        ax.set_title(METRICS[metric], fontsize=9)
+        ax.set_ylim(-5, 105)
+    axes[0][0].set_ylabel("IQM over seeds, 95 % CI (grey: seeds)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+__all__ = ["METRICS", "aggregate", "evaluate_chaser", "parse_seeds", "pooled_heldout", "run_study"]

@@ -1,0 +1,80 @@
+"""The seed study: seeds parsed, the pooled held-out set built from several seeds' folders, the
+aggregate rebuilt from the evaluation files alone, and the best-response stage."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from chase_escape import MLPPolicy
+from chase_escape_baselines import study
+from chase_escape_baselines.best_response import BestResponseConfig, escape_rate, train_best_responses
+
+
+def test_seeds_parse_as_ranges_and_lists():
+    assert study.parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert study.parse_seeds("5,0-1,1") == [0, 1, 5]
+    with pytest.raises(ValueError, match="--seeds: expected"):
+        study.parse_seeds("zero")
+
+
+def test_the_pooled_held_out_set_holds_every_seeds_adversaries(tmp_path):
+    rng = np.random.default_rng(0)
+    for seed, count in ((0, 2), (3, 3)):
+        folder = tmp_path / f"seed{seed}" / "adversary" / "heldout"
+        folder.mkdir(parents=True)
+        for k in range(count):
+            MLPPolicy.random(3, 2, rng, metadata={"robot": "dotbot", "role": "escapee"}).save(folder / f"e{k}.npz")
+    sets = study.pooled_heldout(tmp_path, [0, 3])
+    assert [len(sets[0]), len(sets[3])] == [2, 3]
+    assert all(s.startswith("mlp:") and f"seed{seed}" in s for seed in (0, 3) for s in sets[seed])
+    with pytest.raises(ValueError, match="seed1.*no held-out adversaries"):
+        study.pooled_heldout(tmp_path, [0, 1])  # seed 1 has no folder
+
+
+def _write(tmp_path, row, seed, **metrics):
+    base = {"unseen_pooled": 50.0, "unseen_own": 50.0, "sine": 50.0, "best_response_held": 50.0}
+    result = {"row": row, "seed": seed, **base, **metrics}
+    path = tmp_path / "evaluations" / f"{row}_seed{seed}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result))
+
+
+def test_the_aggregate_is_rebuilt_from_the_evaluation_files_alone(tmp_path):
+    for seed, (adv, cone) in enumerate([(70.0, 60.0), (80.0, 65.0), (75.0, 50.0)]):
+        _write(tmp_path, "pi_adversary", seed, unseen_pooled=adv)
+        _write(tmp_path, "pi_cone", seed, unseen_pooled=cone)
+    text = study.aggregate(tmp_path, reps=300)
+    summary = json.loads((tmp_path / "aggregate.json").read_text())
+    pooled = {r["row"]: r for r in summary["tables"]["unseen_pooled"]}
+    assert pooled["pi_adversary"]["mean"] == pytest.approx(75.0) and pooled["pi_cone"]["mean"] == pytest.approx(
+        58.333333
+    )
+    assert pooled["pi_cone"]["p_pi_adversary_better"] == 1.0  # every adversary seed above every cone seed
+    assert summary["tables"]["sine"][1]["p_pi_adversary_better"] == 0.5  # equal everywhere
+    assert (tmp_path / "aggregate.png").stat().st_size > 5000 and "| pi_cone | 3 |" in text
+    first = (tmp_path / "aggregate.json").read_text()
+    (tmp_path / "aggregate.json").unlink()
+    study.aggregate(tmp_path, reps=300)
+    assert (tmp_path / "aggregate.json").read_text() == first
+
+
+@pytest.mark.slow
+def test_a_best_response_escapes_scripted_pursuit_more_often_than_random_and_static():
+    from chase_escape.executors import make_executor
+
+    """On the agile chaser, which tips over in hard turns: pursuit catches still and random targets
+    (measured: 0 % and 15 % escape), a trained best response makes it fall (measured: 100 %)."""
+    cfg = BestResponseConfig(escapees=1, popsize=8, iterations=10, train_seconds=4.0, test_episodes=20, seed=1)
+    kw = {"chaser": "agile", "action_repeat": 1}
+    executor = make_executor("pool", workers=2)
+    try:
+        trained = train_best_responses("pursuit", kw, cfg, executor)
+        best = escape_rate("pursuit", kw, trained, cfg.test_episodes, executor)["escape_rate"]
+        builtin = {name: escape_rate("pursuit", kw, [name], cfg.test_episodes, executor)["escape_rate"]
+                   for name in ("random", "static")}  # fmt: skip
+    finally:
+        executor.close()
+    assert best >= max(builtin.values()) + 30.0, (best, builtin)
