@@ -136,6 +136,7 @@ def test_registered_chaser_names_resolve_everywhere_and_on_the_pool():
         unregister_chaser("broken")
 
 
+@pytest.mark.slow
 def test_chasers_listed_from_the_cli(tmp_path):
     (tmp_path / "ce_chaser_plugin.py").write_text(
         "from chase_escape import FunctionPolicy, register_chaser\n"

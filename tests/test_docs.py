@@ -11,6 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_custom_escapee_example_runs():
     out = subprocess.run([sys.executable, str(ROOT / "docs/examples/custom_escapee.py")],
                          capture_output=True, text=True, timeout=300)  # fmt: skip

@@ -94,6 +94,7 @@ def test_registered_names_work_in_chaser_env_and_evaluate(plugin_dir, name, spee
     assert ev.episodes[0].returns["escapee_0"] != 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["fn_runner", "deco_runner", "ep_runner"])
 def test_registered_names_work_from_the_cli(plugin_dir, name):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin_dir), os.environ.get("PYTHONPATH", "")])}

@@ -238,6 +238,7 @@ def test_gait_policy_saves_and_loads_with_its_normaliser(tmp_path):
         load_policy(tmp_path / "gait.npz", obs_dim=5)
 
 
+@pytest.mark.slow
 def test_the_zero_gait_trots_forward_without_falling(make_env):
     env = make_env(chaser="laikago", scenario="static_zigzag", max_steps=750, action_repeat=4)
     episode = rollout(env, GaitPolicy(27, control_dt=0.008), None, seed=0, record=True)
@@ -283,6 +284,7 @@ def test_foot_gait_policy_with_zero_parameters_is_the_generator_and_round_trips(
         np.testing.assert_array_equal(loaded.act(o), policy.act(o))
 
 
+@pytest.mark.slow
 def test_the_zero_foot_gait_walks_forward_without_falling(make_env):
     env = make_env(chaser="laikago", scenario="static_zigzag", max_steps=750, action_repeat=4)
     episode = rollout(env, GaitPolicy(27, control_dt=0.008, generator=FootTrotGenerator()), None, seed=0, record=True)

@@ -138,7 +138,7 @@ def test_pettingzoo_render_test_passes_on_a_display_of_its_own(tmp_path):
                              timeout=300)  # fmt: skip
         assert out.returncode == 0, out.stderr[-3000:]
         assert "refused: render_mode='human': another env of this process has PyBullet's GUI open" in out.stdout
-        assert out.stdout.strip().endswith("render_test passed")
+        assert "render_test passed" in out.stdout.splitlines()  # PyBullet's GUI prints its own lines at exit
     finally:
         server.terminate()
         server.wait(timeout=30)

@@ -74,6 +74,7 @@ def test_two_trainers_cannot_share_a_run_folder(tmp_path):
     again.close()  # the stopped run's folder is free again
 
 
+@pytest.mark.slow
 def test_another_algorithm_never_overwrites_a_run(tmp_path):
     out = tmp_path / "run"
     _train_briefly("cmaes-adversarial", out)

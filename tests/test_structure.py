@@ -123,6 +123,7 @@ def _train_tiny(algo: str, out: Path) -> None:
         trainer.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["cmaes-adversarial", "matd3", "sb3-sac"])
 def test_eval_run_works_on_every_algorithms_run(tmp_path, capsys, algo):
     out = tmp_path / algo

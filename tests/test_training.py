@@ -167,6 +167,7 @@ def test_cmaes_on_the_unicycle_beats_random_init_by_a_margin(tmp_path):
     assert trained["mean_catches"] >= 1.0 > np.mean([r["mean_catches"] for r in randoms])
 
 
+@pytest.mark.slow
 def test_registered_escapees_join_the_training_ensemble(tmp_path):
     cfg = preset("smoke").override(["extra_escapees=flee,circle"])
     trainer = make_algorithm("cmaes-adversarial", cfg, tmp_path / "run")
