@@ -22,6 +22,7 @@ from chase_escape.executors import EpisodeTask
 from chase_escape.policies import MLPPolicy
 from chase_escape.records import EpisodeSpec
 from chase_escape.robots import DotBot
+from chase_escape.scenarios import scenario_config
 from chase_escape.world import SIM_TIMESTEP
 
 from .cmaes import CMAES
@@ -89,7 +90,8 @@ def escape_rate(chaser: Any, env_kwargs: dict[str, Any], escapees: list[Any], ep
     """Chase each escapee for ``episodes`` held-out-test episodes (``unseen``: a catch ends it, 20 s
     is an escape); the share not caught (falls count: the escapee got away), per escapee and pooled."""
     repeat = int(env_kwargs.get("action_repeat", 1))
-    test_kw = {**env_kwargs, "scenario": "unseen", "mode": "chase", "max_steps": max(1, 10_000 // repeat)}
+    steps = scenario_config("unseen").max_steps  # the held-out test's 20 s, at the chaser's control rate
+    test_kw = {**env_kwargs, "scenario": "unseen", "mode": "chase", "max_steps": max(1, steps // repeat)}
     per = []
     for k, escapee in enumerate(escapees):
         spec = escapee if not isinstance(escapee, MLPPolicy) else NamedEscapee(f"br{k}", MLPEscapee(escapee))

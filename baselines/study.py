@@ -24,6 +24,7 @@ and the probability that pi_adversary beats the row, ``P(pi_adversary > row)`` w
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -77,19 +78,13 @@ def evaluate_chaser(entry: paper_tables.ChaserEntry, robot: str, seed: int, held
     sine = paper_tables.sine_test([entry], episodes, executor, robot)["rows"][entry.label]
     kwargs = entry.env_kwargs("learned", robot)
     br_result = exploitability(entry.spec, {"chaser": kwargs["chaser"], "action_repeat": kwargs["action_repeat"]},
-                               _seeded(br, seed), executor)  # fmt: skip
+                               dataclasses.replace(br, seed=br.seed + seed), executor)  # fmt: skip
     return {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes,
             "unseen_pooled": unseen_pooled["catch_rate"], "unseen_own": unseen_own["catch_rate"],
             "sine": sine["catch_rate"], "best_response_escape": br_result["escape_rate"],
             "best_response_held": 100.0 - br_result["escape_rate"], "best_response": br_result,
             "pooled_adversaries": len(pooled), "fall_rates": {"unseen_pooled": unseen_pooled["fall_rate"],
                                                                "sine": sine["fall_rate"]}}  # fmt: skip
-
-
-def _seeded(br: BestResponseConfig, seed: int) -> BestResponseConfig:
-    from dataclasses import replace
-
-    return replace(br, seed=br.seed + seed)
 
 
 def run_study(out: str | Path, robot: str = "agile", seeds: list[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
