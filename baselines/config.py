@@ -238,8 +238,9 @@ class CMAESConfig(EnvConfig):
 
 
 def check_executor(kind: str) -> None:
-    if kind not in ("serial", "pool", "ray"):
-        raise ValueError(f"executor: expected 'serial', 'pool' or 'ray', got {kind!r}")
+    from chase_escape.keywords import check_executor as check
+
+    check(kind)
 
 
 def _parse(hint: Any, raw: str, key: str) -> Any:

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
+from .keywords import EXECUTORS
 from .pettingzoo_env import ChaseEscapeEnv
 from .records import Episode, EpisodeSpec
 from .rollouts import rollout
@@ -379,4 +380,4 @@ def make_executor(kind: str = "pool", workers: int = 2, **kwargs: Any) -> Serial
         return ProcessExecutor(workers=workers, **kwargs)
     if kind == "ray":
         return RayExecutor(workers=workers, **kwargs)
-    raise ValueError(f"executor: expected 'serial', 'pool' or 'ray', got {kind!r}")
+    raise ValueError(f"executor: expected one of {EXECUTORS}, got {kind!r}")

@@ -9,6 +9,14 @@ import numbers
 from typing import Any, NamedTuple
 
 MODES = ("chase", "escape")
+#: how episodes are run (:func:`chase_escape.executors.make_executor`); the CLI and trainer configs read it
+EXECUTORS = ("serial", "pool", "ray")
+
+
+def check_executor(kind: Any) -> str:
+    if kind not in EXECUTORS:
+        raise ValueError(f"executor: expected one of {EXECUTORS}, got {kind!r}")
+    return kind
 
 
 class GameKeywords(NamedTuple):

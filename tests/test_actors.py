@@ -16,6 +16,8 @@ from chase_escape.executors import ProcessExecutor
 from chase_escape.robots import DotBotConfig
 from chase_escape.rollouts import play
 
+CLI = [sys.executable, "-m", "chase_escape_baselines.cli"]  # the chase-escape command
+
 
 class NormalisedDodge:
     """An escapee that speaks the contract's units: the env's action in [-1, 1]^2."""
@@ -143,11 +145,11 @@ def test_chasers_listed_from_the_cli(tmp_path):
         "register_chaser('full_ahead', lambda: FunctionPolicy(lambda obs: [1.0, 0.0], 'full_ahead'))\n"
     )
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
-    listed = subprocess.run([sys.executable, "-m", "chase_escape.cli", "chasers", "--import", "ce_chaser_plugin"],
+    listed = subprocess.run([*CLI, "chasers", "--import", "ce_chaser_plugin"],
                             env=env, capture_output=True, text=True, timeout=60)  # fmt: skip
     assert listed.returncode == 0, listed.stderr
     assert listed.stdout.split() == ["full_ahead", "pursuit", "stand", "mlp:<path>"]
-    out = subprocess.run([sys.executable, "-m", "chase_escape.cli", "eval", "--chaser", "unicycle", "--chaser-policy",
+    out = subprocess.run([*CLI, "eval", "--chaser", "unicycle", "--chaser-policy",
                           "full_ahead", "--episodes", "1", "--executor", "serial", "--import", "ce_chaser_plugin"],
                          env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
     assert out.returncode == 0, out.stderr

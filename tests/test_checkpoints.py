@@ -26,6 +26,8 @@ from chase_escape_baselines.cmaes import CMAES, cmaes_from_tree, cmaes_to_tree
 from chase_escape_baselines.matd3 import MATD3Trainer, config_for
 from chase_escape_baselines.presets import preset
 
+CLI = [sys.executable, "-m", "chase_escape_baselines.cli"]  # the chase-escape command
+
 SMOKE = preset("smoke")
 MATD3_FAST = {"escapee_learns": False, "scenario": "cone", "learning_starts": 50, "max_steps": 40, "episodes": 3,
               "eval_every": 1000, "eval_episodes": 1, "checkpoint_seconds": 0}  # fmt: skip
@@ -104,14 +106,14 @@ def test_the_cli_refuses_an_old_pickled_checkpoint_in_one_line(tmp_path):
     _cmaes_run(run)
     (run / "checkpoint.npz").unlink()
     (run / "checkpoint.pkl").write_bytes(_hostile_pickle(marker))
-    proc = subprocess.run([sys.executable, "-m", "chase_escape.cli", "train", "--preset", "smoke", "--out", str(run),
+    proc = subprocess.run([*CLI, "train", "--preset", "smoke", "--out", str(run),
                            "--resume", "--no-report"], capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith("chase-escape: error:") and "pip install chase_escape==0.1.0" in last
     assert not marker.exists()
     # without --resume the folder is not silently restarted over the old run
-    proc = subprocess.run([sys.executable, "-m", "chase_escape.cli", "train", "--preset", "smoke", "--out", str(run),
+    proc = subprocess.run([*CLI, "train", "--preset", "smoke", "--out", str(run),
                            "--no-report"], capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 2 and "pass --resume" in proc.stderr
     assert not marker.exists()

@@ -98,12 +98,12 @@ def test_registered_names_work_in_chaser_env_and_evaluate(plugin_dir, name, spee
 @pytest.mark.parametrize("name", ["fn_runner", "deco_runner", "ep_runner"])
 def test_registered_names_work_from_the_cli(plugin_dir, name):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin_dir), os.environ.get("PYTHONPATH", "")])}
-    cmd = [sys.executable, "-m", "chase_escape.cli", "eval", "--chaser", "unicycle", "--escapee", name,
+    cmd = [sys.executable, "-m", "chase_escape_baselines.cli", "eval", "--chaser", "unicycle", "--escapee", name,
            "--episodes", "2", "--executor", "serial", "--import", "ce_plugin"]  # fmt: skip
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "episodes 2:" in out.stdout
-    listed = subprocess.run([sys.executable, "-m", "chase_escape.cli", "escapees", "--import", "ce_plugin"],
+    listed = subprocess.run([sys.executable, "-m", "chase_escape_baselines.cli", "escapees", "--import", "ce_plugin"],
                             env=env, capture_output=True, text=True, timeout=60)  # fmt: skip
     assert name in listed.stdout.split()
 

@@ -236,7 +236,7 @@ def test_evaluate_and_the_cli_trainer_join_a_two_node_ray_cluster(tmp_path):
         assert proc.stdout.split()[-2:] == ["2", "True"]  # two nodes; the same episodes as serial
         out = tmp_path / "run"
         train = subprocess.run(
-            [sys.executable, "-m", "chase_escape.cli", "train", "--preset", "smoke", "--out", str(out),
+            [sys.executable, "-m", "chase_escape_baselines.cli", "train", "--preset", "smoke", "--out", str(out),
              "--set", "executor=ray", "--no-report"],
             env=env | {"RAY_ADDRESS": address}, capture_output=True, text=True, timeout=300,
         )  # fmt: skip

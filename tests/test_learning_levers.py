@@ -157,9 +157,9 @@ def test_action_repeat_holds_the_command_for_its_simulation_steps(make_env):
 
 # --- the Laikago's action scale -----------------------------------------------------------------
 def test_action_scale_sets_the_desired_angles_and_travels_with_the_saved_policy(tmp_path, make_env):
-    from chase_escape import cli
     from chase_escape.evaluation import evaluate
     from chase_escape.robots import LaikagoConfig, policy_chaser
+    from chase_escape_baselines import cli
 
     assert CMAESConfig().env_kwargs("static_zigzag", "chase")["chaser"] == "laikago"  # runs from before: a name
     cfg = CMAESConfig(action_scale=0.8, generations=1, chase_iterations=(1,), chaser_popsize=2, chase_rollouts=1,

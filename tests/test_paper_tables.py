@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from chase_escape import rollout
-from chase_escape.cli import main
 from chase_escape.geometry import Pose2D
 from chase_escape.metrics import summarize
 from chase_escape.pettingzoo_env import ChaseEscapeEnv
@@ -21,6 +20,7 @@ from chase_escape.robots import AgileConfig
 from chase_escape.scenarios import Sine, Unseen
 from chase_escape.world import SIM_TIMESTEP
 from chase_escape_baselines import paper_tables
+from chase_escape_baselines.cli import main
 
 DT = SIM_TIMESTEP
 FULL_SPEED, STAND = (lambda obs: np.array([1.0, 0.0])), (lambda obs: np.array([-1.0, 0.0]))

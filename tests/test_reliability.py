@@ -31,7 +31,7 @@ SMOKE = preset("smoke")
 
 
 def _cli(*args, env=None, timeout=300):
-    return subprocess.run([sys.executable, "-m", "chase_escape.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "chase_escape_baselines.cli", *args], capture_output=True, text=True,
                           timeout=timeout, env=env)  # fmt: skip
 
 
@@ -50,7 +50,7 @@ def _train_args(out, *extra):
 def test_two_trainers_cannot_share_a_run_folder(tmp_path):
     out = tmp_path / "run"
     long = ("--set", "chase_iterations=100000,100000", "--set", "seed=1")
-    first = subprocess.Popen([sys.executable, "-m", "chase_escape.cli", *_train_args(out, *long)],
+    first = subprocess.Popen([sys.executable, "-m", "chase_escape_baselines.cli", *_train_args(out, *long)],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     try:
         deadline = time.time() + 120
@@ -170,7 +170,7 @@ def test_cli_usage_errors_are_one_line(tmp_path):
                                      ["train", "--preset", "smoke", "--eval-episodes"]])  # fmt: skip
 def test_episode_counts_are_refused_by_the_argument_parser(command, capsys, tmp_path, monkeypatch):
     """Before a progress bar, a worker or a run folder: one line, exit status 2."""
-    from chase_escape.cli import main
+    from chase_escape_baselines.cli import main
 
     monkeypatch.chdir(tmp_path)
     flag = command[-1] if command[-1].startswith("--") else "--episodes"
@@ -201,7 +201,7 @@ def _children(pid: int) -> set[int]:
 def _start_on_the_pool(args, folder):
     """Start a CLI command whose episodes run on two pool workers; return it once they are busy."""
     err = open(folder / "stderr.txt", "w")  # noqa: SIM115 - a file, not a pipe: tqdm writes a lot
-    proc = subprocess.Popen([sys.executable, "-m", "chase_escape.cli", *args], stdout=subprocess.DEVNULL,
+    proc = subprocess.Popen([sys.executable, "-m", "chase_escape_baselines.cli", *args], stdout=subprocess.DEVNULL,
                             stderr=err, env={**os.environ, "PYTHONPATH": str(folder)})  # fmt: skip
     deadline = time.time() + 120
     while time.time() < deadline and len(_children(proc.pid)) < 2:  # two pool workers (and a tracker)

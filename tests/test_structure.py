@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from chase_escape import cli
+from chase_escape_baselines import cli
 from chase_escape_baselines.algorithms import ALGORITHMS, default_config, make_algorithm
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -196,3 +196,27 @@ def test_every_trainer_config_sets_the_env_fields_alike(algo):
         env.close()
     with pytest.raises(ValueError, match="chaser: expected one of"):
         default_config(algo).override(["chaser=hexapod"])
+
+
+def test_the_env_package_imports_no_trainer_code():
+    """Installing and using the env needs no trainer: no module of chase_escape imports
+    chase_escape_baselines, and an episode (PettingZoo API and rollout API) loads none of it."""
+    files = list((ROOT / "chase_escape").rglob("*.py"))
+    modules = {_module_name(p) for p in files} | {"chase_escape_baselines"}
+    offenders = {
+        _module_name(p) for p in files if any(m.startswith("chase_escape_baselines") for m in _imports(p, modules))
+    }
+    assert not offenders
+    code = (
+        "import sys, chase_escape\n"
+        "env = chase_escape.parallel_env(chaser='agile', max_steps=50)\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "while env.agents:\n"
+        "    env.step({a: env.action_space(a).sample() for a in env.agents})\n"
+        "single = chase_escape.ChaseEscapeEnv(chaser='unicycle', max_steps=50)\n"
+        "chase_escape.rollout(single, 'pursuit', 'flee', seed=1)\n"
+        "print(sorted(m for m in sys.modules if m.startswith('chase_escape_baselines')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]"

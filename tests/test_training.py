@@ -75,7 +75,7 @@ def test_smoke_runs_algorithm_1_end_to_end(tmp_path):
 
 
 def _train_cmd(out, *extra):
-    return [sys.executable, "-m", "chase_escape.cli", "train", "--preset", "smoke", "--out", str(out),
+    return [sys.executable, "-m", "chase_escape_baselines.cli", "train", "--preset", "smoke", "--out", str(out),
             "--set", "chase_iterations=8,8", "--set", "escape_iterations=4", "--no-report", *extra]  # fmt: skip
 
 

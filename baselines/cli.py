@@ -36,18 +36,22 @@ import signal
 import sys
 from pathlib import Path
 
-from chase_escape_baselines.algorithms import ALGORITHMS
-from chase_escape_baselines.base import RunError
+from chase_escape import parallel_env, record_episode
+from chase_escape.actors import list_chasers
+from chase_escape.escapees import list_escapees
+from chase_escape.keywords import EXECUTORS
+from chase_escape.robots import CHASERS
+from chase_escape.scenarios import SCENARIOS
 
-from . import parallel_env, record_episode
-from .actors import list_chasers
-from .escapees import list_escapees
-from .robots import CHASERS
-from .scenarios import SCENARIOS
+from .algorithms import ALGORITHMS
+from .base import RunError
+from .presets import PRESETS
 
 # The registry imports no trainer (no torch, no cma), so `--help` lists the algorithms without them.
 ALGOS = tuple(ALGORITHMS)
-PRESET_HELP = "a named config of the algorithm: CMA-ES paper, small, demo (default), smoke; others: default"
+PRESET_HELP = (
+    f"a named config of the algorithm: CMA-ES {', '.join(PRESETS)} (default demo); MADDPG / MATD3 / SB3: default"
+)
 
 
 def _env_args(cmd: argparse.ArgumentParser, scenario: str) -> None:
@@ -101,7 +105,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def _grid(args: argparse.Namespace) -> int:
     bl = _baselines()
-    from .executors import make_executor
+    from chase_escape.executors import make_executor
 
     grid = {}
     for item in args.grid:
@@ -120,9 +124,9 @@ def _grid(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from .evaluation import evaluate
-    from .executors import make_executor
-    from .metrics import format_summary
+    from chase_escape.evaluation import evaluate
+    from chase_escape.executors import make_executor
+    from chase_escape.metrics import format_summary
 
     for module in args.imports:
         importlib.import_module(module)
@@ -136,8 +140,8 @@ def _eval(args: argparse.Namespace) -> int:
     policy, chaser = args.chaser_policy, args.chaser
     action_repeat = args.action_repeat
     if policy not in list_chasers():
-        from .policies import load_policy
-        from .robots import policy_chaser
+        from chase_escape.policies import load_policy
+        from chase_escape.robots import policy_chaser
 
         loaded = load_policy(policy, role="chaser")
         action_repeat = action_repeat or int(loaded.metadata.get("action_repeat", 1))
@@ -159,7 +163,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _paper_table(args: argparse.Namespace) -> int:
     tables = _baselines_module("paper_tables")
-    from .executors import make_executor
+    from chase_escape.executors import make_executor
 
     for module in args.imports:
         importlib.import_module(module)
@@ -282,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--action-repeat", type=int,
                     help="simulation steps per env step (default: the policy's own; else 1)")  # fmt: skip
     ev.add_argument("--seed", type=int, default=0)
-    ev.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
+    ev.add_argument("--executor", choices=EXECUTORS, default="pool")
     ev.add_argument("--workers", type=int, default=2)
     ev.add_argument("--json", help="write the summary and per-episode results here (with --run: each set's summary)")
     ev.add_argument("--run", help="evaluate this training run's chaser against its ensemble and held-out set")
@@ -294,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", default="runs/demo", help="run folder")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out")
     tr.add_argument("--chaser", choices=sorted(CHASERS), help="override the preset's chaser")
-    tr.add_argument("--executor", choices=("serial", "pool", "ray"), help="override the preset's executor")
+    tr.add_argument("--executor", choices=EXECUTORS, help="override the preset's executor")
     tr.add_argument("--workers", type=int, help="override the preset's worker count")
     tr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a config field")
     tr.add_argument("--list-fields", action="store_true", help="print the config fields and exit")
@@ -309,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     gr.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2", help="a field and its values")
     gr.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="fixed for every trial")
     gr.add_argument("--out", default="runs/grid")
-    gr.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
+    gr.add_argument("--executor", choices=EXECUTORS, default="pool")
     gr.add_argument("--workers", type=int, default=2)
     gr.set_defaults(func=_grid)
 
@@ -325,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--robot", choices=sorted(CHASERS), help="chaser robot (default: the one the policies name)")
         cmd.add_argument("--episodes", type=positive_int, default=100, help="episodes per table entry (paper: 100)")
         cmd.add_argument("--out", default=f"runs/{name}", help="folder for the JSON and markdown (and PNG)")
-        cmd.add_argument("--executor", choices=("serial", "pool", "ray"), default="pool")
+        cmd.add_argument("--executor", choices=EXECUTORS, default="pool")
         cmd.add_argument("--workers", type=int, default=2)
         cmd.set_defaults(func=_paper_table)
         table_cmds.append(cmd)
