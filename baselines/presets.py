@@ -1,31 +1,27 @@
-"""Named configurations.
+"""Named configurations of the CMA-ES trainers, and why each field has its value.
 
 - ``paper``: every number as in the paper (Laikago; days on 2 cores).
-- ``small``: Algorithm 1 on the Laikago in about an hour on 2 cores, with what the
-  learning-speed benchmark selected (docs/training.md, docs/results.md): the paper's MLP at
-  125 Hz (``action_repeat=4``, the PD loop still at 500 Hz) over 6-s episodes
-  (``max_steps=750``), its observations normalised by their running mean / std (``obs_norm``,
-  ARS: over two seeds as many catches with fewer falls, and every run that reached milestone M1
-  used it; the runs committed before 2026-12-14 are ``--set obs_norm=false``), a
-  fall penalty of 2 (without it every configuration we measured settled on lunging at the
-  first target and falling) plus 2 per second of episode a fall cuts short
-  (``fall_time_penalty``: against escapees faster than the chaser, an early fall otherwise beats
-  walking, and generations 2 and 3 collapsed into falling), later generations warm-started at
-  ``warm_sigma0=0.03``, population 32 with one rollout per candidate, 150 / 80 / 80 chaser
-  iterations, 15 iterations for each of 4 escapees per generation (2 held out), and no symmetry
-  term (w3 = 0.0005 made the population fall at once).
+- ``small``: Algorithm 1 on the Laikago in about an hour on 2 cores. The paper's MLP at 125 Hz
+  (``action_repeat=4``; the PD loop stays at 500 Hz) over 6-s episodes (``max_steps=750``);
+  observations normalised by their running mean / std (``obs_norm``, ARS: as many catches with
+  fewer falls over two seeds); ``fall_penalty=2`` (without it the chaser settles on lunging at the
+  first target and falling) plus ``fall_time_penalty=2`` per second a fall cuts short (against
+  escapees faster than the chaser an early fall otherwise beats walking); later generations
+  warm-started at ``warm_sigma0=0.03``; population 32 with one rollout per candidate; 150 / 80 / 80
+  chase iterations; 4 escapees per generation (2 held out) of 15 iterations each; no symmetry term
+  (w3 = 0.0005 makes the population fall at once). Measurements: docs/experiments/laikago_learning_speed.md.
 - ``demo``: the README's main job: Algorithm 1 in full (3 generations, learned escapees, held-out
   set) on the unicycle chaser, about 5 minutes on 2 cores.
 - ``agile``: the paper's protocol structure (3 generations, K = 8 escapees per generation with 4
-  held out: 8 + 8 adversaries) on the agile kinematic chaser (``chase_escape.robots.agile``), the
-  chaser budget shared equally by the hand-designed baselines (``cmaes-cone`` ... train for the
-  sum of the chase iterations), the fall terms of ``small`` (without them the chaser learned to
-  sprint into turns and tip over: 34 % falls on the sine curves against 0 % with them, same
-  budget), and generations 2 and 3 three times generation 1's iterations (60 / 150 / 150: with
-  60 / 50 / 50 the adversaries, nearly uncatchable in 4 s, left the chaser too little to learn
-  from; docs/results.md); 4-17 min per run on 2 cores (``chase-escape reproduce``).
+  held out: 8 + 8 adversaries) on the agile kinematic chaser (``chase_escape.robots.agile``); the
+  fall terms of ``small`` (without them the chaser sprints into turns and tips over: 34 % falls on
+  the sine curves against 0 %); generations 2 and 3 with three times generation 1's iterations
+  (60 / 150 / 150: with fewer, the adversaries, nearly uncatchable in 4 s, leave the chaser too
+  little to learn from). The hand-designed baselines train for the sum of the chase iterations.
+  6-17 min per run on 2 cores (``chase-escape reproduce``; docs/experiments/agile_reproduction.md).
 - ``smoke``: seconds, for tests.
 """
+
 
 from __future__ import annotations
 
