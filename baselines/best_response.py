@@ -11,6 +11,7 @@ included) is low. The budget is a :class:`BestResponseConfig`, the same for ever
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -34,12 +35,13 @@ class BestResponseConfig:
 
     escapees: int = 8  # K fresh escapees per chaser
     popsize: int = 16
-    iterations: int = 20
+    iterations: int = 100  # the study's training escapees' budget (20 left them far from their best)
     rollouts: int = 1  # training rollouts per candidate
     train_seconds: float = 4.0  # one escape-mode rollout
     d_min: float = 0.75  # catch distance in training (harder for the escapee than the test's)
     sigma0: float = 0.1
     hidden: tuple[int, ...] = (64, 64)
+    forward: bool = False  # forward speeds only (CMAESConfig.escapee_forward): the study's escapees' reading
     test_episodes: int = 20  # chase episodes against each escapee (the unseen test's, 20 s)
     seed: int = 0
 
@@ -57,13 +59,20 @@ PRESETS = {"study": BestResponseConfig(), "smoke": BestResponseConfig(escapees=2
 
 def _escapee(params: np.ndarray, cfg: BestResponseConfig, k: int) -> MLPPolicy:
     meta = {"robot": "dotbot", "role": "escapee", "d_min": cfg.d_min, "best_response": k}
-    return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, cfg.hidden, params, meta)
+    output = "tanh_forward" if cfg.forward else "tanh"
+    return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, cfg.hidden, params, meta, output)
 
 
-def train_best_responses(chaser: Any, env_kwargs: dict[str, Any], cfg: BestResponseConfig,
-                         executor: Any) -> list[MLPPolicy]:  # fmt: skip
+def train_best_responses(
+    chaser: Any,
+    env_kwargs: dict[str, Any],
+    cfg: BestResponseConfig,
+    executor: Any,
+    on_iteration: Callable[[int, list[MLPPolicy]], Any] | None = None,
+) -> list[MLPPolicy]:
     """K escapees trained against ``chaser`` alone (module docstring). ``env_kwargs``: the chaser's
-    robot and control rate (``chaser``, ``action_repeat``); the scenario is ``learned``."""
+    robot and control rate (``chaser``, ``action_repeat``); the scenario is ``learned``.
+    ``on_iteration(i, escapees)`` sees the CMA means after each iteration ``i`` (from 1)."""
     repeat = int(env_kwargs.get("action_repeat", 1))
     env_kw = {**env_kwargs, "scenario": "learned", "mode": "escape",
               "max_steps": max(1, round(cfg.train_seconds / (SIM_TIMESTEP * repeat)))}  # fmt: skip
@@ -72,7 +81,7 @@ def train_best_responses(chaser: Any, env_kwargs: dict[str, Any], cfg: BestRespo
     dim = _escapee(None, cfg, 0).num_params
     cmas = [CMAES(rng.normal(0.0, cfg.sigma0, dim), cfg.sigma0, cfg.popsize, int(rng.integers(2**31)))
             for _ in range(cfg.escapees)]  # fmt: skip
-    for _ in range(cfg.iterations):
+    for iteration in range(1, cfg.iterations + 1):
         seeds = [[int(rng.integers(2**31)) for _ in range(cfg.rollouts)] for _ in cmas]
         asked = [cma.ask() for cma in cmas]
         tasks = [EpisodeTask(env_kw, EpisodeSpec(chaser, NamedEscapee(f"br{k}", MLPEscapee(_escapee(x, cfg, k))),
@@ -82,6 +91,8 @@ def train_best_responses(chaser: Any, env_kwargs: dict[str, Any], cfg: BestRespo
         per = returns.reshape(cfg.escapees, cfg.popsize, cfg.rollouts).mean(axis=2)
         for cma, fitness in zip(cmas, per):
             cma.tell(fitness)
+        if on_iteration is not None:
+            on_iteration(iteration, [_escapee(cma.mean, cfg, k) for k, cma in enumerate(cmas)])
     return [_escapee(cma.mean, cfg, k) for k, cma in enumerate(cmas)]
 
 

@@ -364,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--episodes", type=positive_int, default=100, help="episodes per test and chaser")
     st.add_argument("--budget-scale", type=float, default=1.0, help="as reproduce's (0.02: the whole study in minutes)")
     st.add_argument("--best-response", choices=("study", "smoke"), default="study",
-                    help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 20 iterations)")  # fmt: skip
+                    help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 100 iterations)")  # fmt: skip
     st.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
     st.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of every CMA-ES run's config")  # fmt: skip

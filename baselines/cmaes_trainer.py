@@ -160,7 +160,8 @@ class CMAESTrainer:
 
     def escapee_policy(self, params: np.ndarray, d_min: float, generation: int) -> MLPPolicy:
         meta = {"robot": "dotbot", "role": "escapee", "d_min": d_min, "generation": generation}
-        return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, self.cfg.hidden, params, meta)
+        output = "tanh_forward" if self.cfg.escapee_forward else "tanh"
+        return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, self.cfg.hidden, params, meta, output)
 
     def _spec(self, adv: Adversary) -> Any:
         if adv.params is None:

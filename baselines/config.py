@@ -154,6 +154,11 @@ class CMAESConfig(EnvConfig):
     chase_rollouts: int = _f(8, "rollouts per chaser candidate, each against a sampled adversary")
     escape_rollouts: int = _f(1, "rollouts per escapee candidate")
     escape_d_min_range: tuple[float, float] = _f((0.5, 1.0), "each escapee's d_min is drawn from (low, high]")
+    escapee_forward: bool = _f(
+        False,
+        "learned escapees command forward speeds only, v in [0, 2] m/s (the paper's 'desired forward "
+        "speed'; MLP output tanh_forward); False: v in [-2, 2], reversing allowed",
+    )
     symmetry_weight: float = _f(0.0005, "w3 of Eq. 1 (applied by the rollout API)")
     hidden: tuple[int, ...] = _f((64, 64), "hidden layer widths of every policy")
     extra_escapees: tuple[str, ...] = _f((), "registered escapee names added to the initial ensemble beside pi_a^0")

@@ -22,7 +22,6 @@
 - ``smoke``: seconds, for tests.
 """
 
-
 from __future__ import annotations
 
 import dataclasses

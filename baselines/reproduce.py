@@ -49,10 +49,11 @@ ACTOR_CRITIC_REPEAT = 10
 
 
 def cmaes_config(robot: str, budget_scale: float = 1.0, overrides: list[str] = (), seed: int = 0) -> Any:
-    """The config every CMA-ES row trains with (the robot's preset, scaled, then ``overrides``)."""
+    """The config every CMA-ES row trains with: the robot's preset with ``overrides``, then its chase
+    and escape iterations scaled by ``budget_scale`` (an overridden budget is scaled too)."""
     if robot not in ROBOT_PRESETS:
         raise ValueError(f"--robot: expected one of {sorted(ROBOT_PRESETS)}, got {robot!r}")
-    cfg = default_config("cmaes-adversarial", ROBOT_PRESETS[robot])
+    cfg = default_config("cmaes-adversarial", ROBOT_PRESETS[robot]).override(list(overrides))
     if budget_scale != 1.0:
         if not budget_scale > 0:
             raise ValueError(f"--budget-scale: expected a positive number, got {budget_scale!r}")
@@ -61,7 +62,7 @@ def cmaes_config(robot: str, budget_scale: float = 1.0, overrides: list[str] = (
             chase_iterations=tuple(max(1, round(n * budget_scale)) for n in cfg.chase_iterations),
             escape_iterations=max(1, round(cfg.escape_iterations * budget_scale)),
         )
-    return dataclasses.replace(cfg.override(list(overrides)), seed=seed)
+    return dataclasses.replace(cfg, seed=seed)
 
 
 def _status(out: Path) -> dict[str, Any]:
@@ -106,8 +107,10 @@ def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
 
 
 def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, overrides: list[str] = (),
-              seed: int = 0) -> dict[str, Any]:  # fmt: skip
-    """Train every row that has not finished yet (module docstring); returns ``reproduce.json``."""
+              seed: int = 0, actor_critic_episodes: dict[str, int] | None = None) -> dict[str, Any]:  # fmt: skip
+    """Train every row that has not finished yet (module docstring); returns ``reproduce.json``.
+    ``actor_critic_episodes`` (``{"maddpg": n, ...}``) gives those rows a budget in episodes instead of
+    pi_adversary's wall-clock, so that a busy machine changes how long they take, not what they learn."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     status = _status(out)
@@ -116,6 +119,8 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     _check_same_config(out, status, recorded)
     status.update(robot=robot, budget_scale=budget_scale, overrides=list(overrides), seed=seed,
                   cmaes_config=recorded)  # fmt: skip
+    if actor_critic_episodes:
+        status["actor_critic_episodes"] = dict(actor_critic_episodes)
     # pi_adversary first: the actor-critic runs get its wall-clock
     for row in ("adversary", "cone", "circular", "zigzag", "single"):
         if status["runs"].get(row, {}).get("finished"):
@@ -127,11 +132,16 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     for row in ACTOR_CRITIC_ROWS:
         if status["runs"].get(row, {}).get("finished"):
             continue
-        print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
         # episodes as long in simulated time as the CMA-ES rows'
         ac_steps = max(1, round(cfg.max_steps * cfg.action_repeat / ACTOR_CRITIC_REPEAT))
-        ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, episodes=10**7, max_seconds=budget,
-                                 action_repeat=ACTOR_CRITIC_REPEAT, max_steps=ac_steps)  # fmt: skip
+        if actor_critic_episodes:
+            limit = {"episodes": max(1, round(actor_critic_episodes[row] * budget_scale)), "max_seconds": 0.0}
+            print(f"== {row}: {limit['episodes']} episodes ({robot})", flush=True)
+        else:
+            limit = {"episodes": 10**7, "max_seconds": budget}
+            print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
+        ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, action_repeat=ACTOR_CRITIC_REPEAT,
+                                 max_steps=ac_steps, **limit)  # fmt: skip
         status["runs"][row] = _train(row, ac, out / row)
         _save_status(out, status)
     return status

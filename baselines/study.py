@@ -9,12 +9,14 @@ where no single run can tune to, aggregated with intervals (:mod:`.statistics`).
       evaluations/<row>_seed<s>.json    one per chaser, written once (a rerun skips it)
       aggregate.json, aggregate.md, aggregate.png   rebuilt from the folders alone
 
-Per chaser (``pi_<row>`` of seed ``s``, and scripted pursuit):
+The rows train with the robot's preset and ``STUDY_OVERRIDES``; MADDPG / MATD3 with
+``ACTOR_CRITIC_EPISODES``. Per chaser (``pi_<row>`` of seed ``s``, and scripted pursuit):
 
 - ``unseen_pooled``: catch rate (%) in the held-out test against the **pooled held-out adversaries
   of every seed** (each episode draws one), so a chaser meets the other seeds' adversaries as well
   as its own; ``unseen_own``: against its own seed's held-out set only (the paper's Table II);
-- ``sine``: catch rate (%) on the paper's sine curves (Table II, top);
+- ``sine``: catch rate (%) on the paper's sine curves (Table II, top); ``sine_fast``: on the same
+  curves run at 2.3 m/s (``FAST_SINE``), where the paper's set saturates;
 - ``best_response_escape``: the rate (%) at which K fresh escapees trained against this chaser alone
   escape it (:mod:`.best_response`; lower is better), ``best_response_held`` = 100 minus it.
 
@@ -30,6 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.evaluation import evaluate
+from chase_escape.scenarios import Sine
 
 from . import paper_tables, reproduce, statistics
 from .best_response import PRESETS, BestResponseConfig, exploitability
@@ -39,6 +43,7 @@ METRICS = {
     "unseen_pooled": "unseen catch, pooled held-out sets (%)",
     "unseen_own": "unseen catch, own held-out set (%)",
     "sine": "sine-curve catch (%)",
+    "sine_fast": "sine-curve catch, targets at 2.3 m/s (%)",
     "best_response_held": "100 - best-response escape rate (%)",
 }
 REFERENCE = "pi_adversary"
@@ -69,48 +74,94 @@ def pooled_heldout(out: Path, seeds: list[int]) -> dict[int, list[str]]:
     return sets
 
 
-def evaluate_chaser(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldout: dict[int, list[str]],
-                    episodes: int, br: BestResponseConfig, executor: Any) -> dict[str, Any]:  # fmt: skip
-    """The module docstring's metrics for one chaser of seed ``seed``."""
-    pooled = [spec for s in sorted(heldout) for spec in heldout[s]]
-    unseen_pooled = paper_tables.unseen_test([entry], pooled, episodes, executor, robot)["rows"][entry.label]
-    unseen_own = paper_tables.unseen_test([entry], heldout[seed], episodes, executor, robot)["rows"][entry.label]
+#: the study's preset: the robot's (``agile``) with these fields, each decided by a measurement on
+#: two seeds (docs/experiments/study_preset.md); ``--set`` adds to them
+STUDY_OVERRIDES = ("escapee_forward=true", "warm_sigma0=0.03", "escape_iterations=100")
+#: the harder sine set: the paper's curves (same amplitudes, frequencies, start, escape distance and
+#: seeds) run at 2.3 m/s instead of 2 (the agile chaser's top speed is 2.5), where the paper's set
+#: saturates (pi_circular and pi_zigzag catch 100 %; at 2.3 m/s they catch 54 % and 50 %, pi_cone 26 %,
+#: pursuit 4 %: docs/experiments/study_preset.md)
+FAST_SINE = Sine(speed=2.3)
+#: MADDPG / MATD3 budgets in episodes (scaled by ``--budget-scale``): what each reached in
+#: pi_adversary's 443 s of training on the idle 2-core machine (docs/results/agile_reproduction_360_seed1),
+#: fixed so that a busy machine changes the study's wall-clock, not its results
+ACTOR_CRITIC_EPISODES = {"maddpg": 640, "matd3": 400}
+
+
+def evaluate_own(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldout: list[str], episodes: int,
+                 br: BestResponseConfig, executor: Any) -> dict[str, Any]:  # fmt: skip
+    """The metrics of one chaser of seed ``seed`` that need only its own seed's folder."""
+    unseen_own = paper_tables.unseen_test([entry], heldout, episodes, executor, robot)["rows"][entry.label]
     sine = paper_tables.sine_test([entry], episodes, executor, robot)["rows"][entry.label]
-    kwargs = entry.env_kwargs("learned", robot)
+    kwargs = entry.env_kwargs("sine", robot)
+    fast = evaluate({**kwargs, "scenario": FAST_SINE}, entry.spec, None, episodes, paper_tables.SINE_SEED,
+                    executor).summary  # fmt: skip
     br_result = exploitability(entry.spec, {"chaser": kwargs["chaser"], "action_repeat": kwargs["action_repeat"]},
                                dataclasses.replace(br, seed=br.seed + seed), executor)  # fmt: skip
-    return {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes,
-            "unseen_pooled": unseen_pooled["catch_rate"], "unseen_own": unseen_own["catch_rate"],
-            "sine": sine["catch_rate"], "best_response_escape": br_result["escape_rate"],
-            "best_response_held": 100.0 - br_result["escape_rate"], "best_response": br_result,
-            "pooled_adversaries": len(pooled), "fall_rates": {"unseen_pooled": unseen_pooled["fall_rate"],
-                                                               "sine": sine["fall_rate"]}}  # fmt: skip
+    return {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes, "spec": entry.spec,
+            "unseen_own": unseen_own["catch_rate"], "sine": sine["catch_rate"], "sine_fast": fast["catch_rate"],
+            "best_response_escape": br_result["escape_rate"], "best_response_held": 100.0 - br_result["escape_rate"],
+            "best_response": br_result,
+            "fall_rates": {"unseen_own": unseen_own["fall_rate"], "sine": sine["fall_rate"],
+                           "sine_fast": fast["fall_rate"]}}  # fmt: skip
+
+
+def evaluate_pooled(entry: paper_tables.ChaserEntry, robot: str, heldout: dict[int, list[str]], episodes: int,
+                    executor: Any) -> dict[str, Any]:  # fmt: skip
+    """Unseen catch against the pooled held-out adversaries of every seed in ``heldout``."""
+    pooled = [spec for s in sorted(heldout) for spec in heldout[s]]
+    return paper_tables.unseen_test([entry], pooled, episodes, executor, robot)["rows"][entry.label]
 
 
 def run_study(out: str | Path, robot: str = "agile", seeds: list[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
               overrides: list[str] = (), episodes: int = 100, best_response: str | BestResponseConfig = "study",
               workers: int = 2) -> str:  # fmt: skip
-    """Train every row on every seed (resuming), evaluate each chaser once, aggregate; the report."""
+    """Per seed: train every row (resuming), then test each chaser on what its own seed gives; then
+    unseen catch on the pooled held-out sets of ``seeds``; then the aggregate. Every result is a
+    file under ``out/evaluations`` written once, so a rerun continues where it stopped and a
+    partial study already aggregates the seeds it has."""
     from chase_escape.executors import make_executor
 
     out = Path(out)
+    overrides = [*STUDY_OVERRIDES, *overrides]
     br = PRESETS[best_response] if isinstance(best_response, str) else best_response
-    for seed in seeds:
-        print(f"=== seed {seed}", flush=True)
-        reproduce.train_all(out / f"seed{seed}", robot, budget_scale, list(overrides), seed)
-    heldout = pooled_heldout(out, list(seeds))
-    executor = make_executor("pool", workers=workers)
+    # the best responses read the dot-bot as the study's escapees do
+    br = dataclasses.replace(br, forward=reproduce.cmaes_config(robot, budget_scale, overrides).escapee_forward)
+    evaluations = out / "evaluations"
+    executor = None
     try:
         for seed in seeds:
+            print(f"=== seed {seed}", flush=True)
+            reproduce.train_all(out / f"seed{seed}", robot, budget_scale, overrides, seed, ACTOR_CRITIC_EPISODES)
+            own_heldout = pooled_heldout(out, [seed])[seed]
             for entry in reproduce.chaser_rows(out / f"seed{seed}", robot):
-                path = out / "evaluations" / f"{entry.label}_seed{seed}.json"
+                path = evaluations / f"{entry.label}_seed{seed}.json"
                 if path.exists():
                     continue
-                print(f"== evaluating {entry.label} of seed {seed}", flush=True)
-                result = evaluate_chaser(entry, robot, seed, heldout, episodes, br, executor)
+                print(f"== testing {entry.label} of seed {seed}", flush=True)
+                executor = executor or make_executor("pool", workers=workers)
+                result = evaluate_own(entry, robot, seed, own_heldout, episodes, br, executor)
+                atomic_write_bytes(path, json.dumps(result, indent=1).encode())
+        heldout = pooled_heldout(out, list(seeds))
+        for seed in seeds:
+            for entry in reproduce.chaser_rows(out / f"seed{seed}", robot):
+                path = evaluations / f"{entry.label}_seed{seed}.json"
+                result = json.loads(path.read_text())
+                if result.get("pooled_seeds") == sorted(heldout):
+                    continue
+                print(f"== pooled unseen test of {entry.label} of seed {seed}", flush=True)
+                executor = executor or make_executor("pool", workers=workers)
+                pooled = evaluate_pooled(entry, robot, heldout, episodes, executor)
+                result.update(
+                    unseen_pooled=pooled["catch_rate"],
+                    pooled_seeds=sorted(heldout),
+                    pooled_adversaries=sum(len(v) for v in heldout.values()),
+                )
+                result["fall_rates"]["unseen_pooled"] = pooled["fall_rate"]
                 atomic_write_bytes(path, json.dumps(result, indent=1).encode())
     finally:
-        executor.close()
+        if executor is not None:
+            executor.close()
     return aggregate(out)
 
 
@@ -124,12 +175,12 @@ def aggregate(out: str | Path, reps: int = statistics.REPS) -> str:
     seeds = sorted({r["seed"] for r in results})
     tables: dict[str, list[dict]] = {}
     for metric in METRICS:
-        scores = {row: [[r[metric]] for r in results if r["row"] == row] for row in rows}
+        scores = {row: [[r[metric]] for r in results if r["row"] == row and metric in r] for row in rows}
         usable = {row: s for row, s in scores.items() if len(s) >= 2}
         if REFERENCE in usable:
             tables[metric] = statistics.summary_table(usable, REFERENCE, reps=reps)
     summary = {"seeds": seeds, "rows": rows, "metrics": METRICS, "tables": tables, "reference": REFERENCE,
-               "per_run": [{k: r[k] for k in ("row", "seed", *METRICS)} for r in results]}  # fmt: skip
+               "per_run": [{k: r[k] for k in ("row", "seed", *METRICS) if k in r} for r in results]}  # fmt: skip
     atomic_write_bytes(out / "aggregate.json", json.dumps(summary, indent=1).encode())
     text = _markdown(summary)
     atomic_write_bytes(out / "aggregate.md", text.encode())
@@ -163,7 +214,7 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
     for ax, metric in zip(axes[0], metrics):
         table = summary["tables"][metric]
         for i, r in enumerate(table):
-            per_seed = [p[metric] for p in summary["per_run"] if p["row"] == r["row"]]
+            per_seed = [p[metric] for p in summary["per_run"] if p["row"] == r["row"] and metric in p]
             ax.plot([i] * len(per_seed), per_seed, "o", color="0.7", ms=4)
             ax.errorbar(i, r["iqm"], yerr=[[r["iqm"] - r["iqm_ci"][0]], [r["iqm_ci"][1] - r["iqm"]]], fmt="s",
                         color="C3" if r["row"] == REFERENCE else "C0", capsize=3)  # fmt: skip
@@ -179,4 +230,14 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
     tmp.replace(path)
 
 
-__all__ = ["METRICS", "aggregate", "evaluate_chaser", "parse_seeds", "pooled_heldout", "run_study"]
+__all__ = [
+    "ACTOR_CRITIC_EPISODES",
+    "METRICS",
+    "STUDY_OVERRIDES",
+    "aggregate",
+    "evaluate_own",
+    "evaluate_pooled",
+    "parse_seeds",
+    "pooled_heldout",
+    "run_study",
+]

@@ -21,6 +21,7 @@ import numpy as np
 
 from .batched import BatchedGame, _check_batch_actions
 from .escapees import ESCAPEE_TIMEOUT
+from .policies import squash
 from .records import CHASER, ESCAPEE, Episode
 
 #: Distinct MLP weight sets (chasers' and escapees' together) per batch. Every step reads each set
@@ -98,8 +99,7 @@ class _StackedMLP:
         for w, b in self.layers[:-1]:
             x = np.tanh(x @ w + b)
         w, b = self.layers[-1]
-        x = (x @ w + b).reshape(self.groups * self.width, -1)[self.slot]
-        return np.tanh(x) if self.output == "tanh" else np.clip(x, -1.0, 1.0)
+        return squash((x @ w + b).reshape(self.groups * self.width, -1)[self.slot], self.output)
 
 
 def _mlp_key(policy: Any) -> tuple | None:

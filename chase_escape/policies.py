@@ -27,11 +27,33 @@ from .checkpoint import atomic_write_bytes
 
 FORMAT_VERSION = 1
 
+#: how the last layer's pre-activation becomes an action (:func:`squash`)
+OUTPUTS = ("tanh", "clip", "tanh_forward")
+
+
+def squash(x: np.ndarray, output: str) -> np.ndarray:
+    """The action from the last layer's pre-activation ``x`` (``(..., act_dim)``):
+
+    - ``"tanh"``: ``tanh(x)``, the paper's network;
+    - ``"clip"``: ``clip(x, -1, 1)``, how SB3's PPO acts;
+    - ``"tanh_forward"``: ``tanh(x)`` with the first coordinate mapped onto ``[0, 1]`` as
+      ``(tanh(x0) + 1) / 2``: a dot-bot escapee that commands only forward speeds (the paper's
+      "desired forward and spinning speeds", ``v`` in ``[0, 2]`` m/s; docs/escapees.md).
+    """
+    if output == "tanh":
+        return np.tanh(x)
+    if output == "clip":
+        return np.clip(x, -1.0, 1.0)
+    a = np.tanh(x)
+    a[..., 0] = 0.5 * (a[..., 0] + 1.0)
+    return a
+
 
 class MLPPolicy:
     """``a = tanh(W3 tanh(W2 tanh(W1 s + b1) + b2) + b3)``.
 
-    ``output="clip"`` replaces the last tanh by a clip to [-1, 1] (how SB3's PPO acts). With
+    ``output`` (:func:`squash`): ``"clip"`` replaces the last tanh by a clip to [-1, 1] (how SB3's
+    PPO acts), ``"tanh_forward"`` maps the first action onto [0, 1] (a forward-only escapee). With
     ``obs_mean`` / ``obs_std`` set, ``s`` is first replaced by ``(s - obs_mean) / obs_std``.
 
     Args:
@@ -40,7 +62,7 @@ class MLPPolicy:
         hidden: hidden layer widths.
         params: flat parameter vector; zeros (the standing pose for the Laikago) if omitted.
         metadata: free-form facts saved with the policy (robot, role, d_min, scenario, ...).
-        output: ``"tanh"`` (the paper's network) or ``"clip"``.
+        output: ``"tanh"`` (the paper's network), ``"clip"`` or ``"tanh_forward"`` (:func:`squash`).
         obs_mean, obs_std: observation normalisation (both or neither), shape ``(obs_dim,)``.
     """
 
@@ -55,8 +77,8 @@ class MLPPolicy:
         obs_mean: np.ndarray | None = None,
         obs_std: np.ndarray | None = None,
     ) -> None:
-        if output not in ("tanh", "clip"):
-            raise ValueError(f"MLPPolicy output: expected 'tanh' or 'clip', got {output!r}")
+        if output not in OUTPUTS:
+            raise ValueError(f"MLPPolicy output: expected one of {OUTPUTS}, got {output!r}")
         self.output = output
         self.obs_dim, self.act_dim, self.hidden = int(obs_dim), int(act_dim), tuple(int(h) for h in hidden)
         sizes = (self.obs_dim, *self.hidden, self.act_dim)
@@ -138,8 +160,7 @@ class MLPPolicy:
         for w, b in self.layers[:-1]:
             x = np.tanh(x @ w + b)
         w, b = self.layers[-1]
-        x = x @ w + b
-        return np.tanh(x) if self.output == "tanh" else np.clip(x, -1.0, 1.0)
+        return squash(x @ w + b, self.output)
 
     __call__ = act
 

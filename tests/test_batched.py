@@ -256,3 +256,19 @@ def test_episodes_sharing_weights_are_the_single_env_episodes(chaser):
         part = rollout_batch(kw, chasers, escapees, seeds, obs_stats=True, **limits)
         assert [e.returns for e in part] == [e.returns for e in whole]
     assert len({round(e.returns["chaser_0"], 6) for e in single}) > 5  # the episodes differ
+
+
+def test_forward_only_escapees_are_the_single_env_episodes():
+    """An escapee with ``output="tanh_forward"`` acts the same in the batch as alone, and never reverses."""
+    rng = np.random.default_rng(5)
+    weights = [MLPPolicy.random(3, 2, rng, 0.5).get_params() for _ in range(4)]
+    escapees = [NamedEscapee(f"f{i}", MLPEscapee(MLPPolicy(3, 2, (64, 64), w, output="tanh_forward")))
+                for i, w in enumerate(weights)]  # fmt: skip
+    kw = {"chaser": "agile", "scenario": "learned", "max_steps": 600}
+    env = ChaseEscapeEnv(**kw)
+    speeds = []
+    single = [rollout(env, "pursuit", e, s, on_step=lambda t: speeds.append(t.actions["escapee_0"][0]))
+              for s, e in enumerate(escapees)]  # fmt: skip
+    env.close()
+    _assert_same(single, rollout_batch(kw, ["pursuit"] * 4, escapees, list(range(4))))
+    assert min(speeds) >= 0.0 and max(speeds) > 0.5

@@ -50,3 +50,20 @@ def test_bad_parameters_are_rejected():
         policy.set_params(np.zeros(5))
     with pytest.raises(ValueError, match="finite"):
         policy.set_params(np.full(policy.num_params, np.nan))
+
+
+def test_forward_output_maps_the_speed_onto_zero_one_and_saves(tmp_path):
+    """``tanh_forward``: the paper's forward-only dot-bot (v = 2 a0 in [0, 2] m/s), turn rate as tanh."""
+    rng = np.random.default_rng(3)
+    paper = MLPPolicy.random(3, 2, rng, 1.0)
+    forward = MLPPolicy(3, 2, paper.hidden, paper.get_params(), output="tanh_forward")
+    obs = rng.normal(0.0, 3.0, (200, 3))
+    a, f = paper.act(obs), forward.act(obs)
+    np.testing.assert_array_equal(f[:, 0], 0.5 * (a[:, 0] + 1.0))
+    np.testing.assert_array_equal(f[:, 1], a[:, 1])
+    assert f[:, 0].min() >= 0.0 and a[:, 0].min() < 0.0  # this policy reverses with tanh, never forward
+    loaded = MLPPolicy.load(forward.save(tmp_path / "e.npz"))
+    assert loaded.output == "tanh_forward"
+    np.testing.assert_array_equal(loaded.act(obs), f)
+    with pytest.raises(ValueError, match="tanh_forward"):
+        MLPPolicy(3, 2, output="forward")

@@ -78,3 +78,32 @@ def test_a_best_response_escapes_scripted_pursuit_more_often_than_random_and_sta
     finally:
         executor.close()
     assert best >= max(builtin.values()) + 30.0, (best, builtin)
+
+
+def test_a_partial_study_aggregates_the_metrics_it_has(tmp_path):
+    """Before every seed has trained, the evaluation files lack ``unseen_pooled``: the aggregate
+    gives the other metrics and leaves that one out instead of failing."""
+    for seed, adv in enumerate([70.0, 80.0]):
+        for row, value in (("pi_adversary", adv), ("pi_cone", 60.0)):
+            _write(tmp_path, row, seed, sine=value)
+            path = tmp_path / "evaluations" / f"{row}_seed{seed}.json"
+            result = json.loads(path.read_text())
+            del result["unseen_pooled"]
+            path.write_text(json.dumps(result))
+    study.aggregate(tmp_path, reps=200)
+    summary = json.loads((tmp_path / "aggregate.json").read_text())
+    assert "unseen_pooled" not in summary["tables"] and {r["row"]: r["mean"] for r in summary["tables"]["sine"]} == {
+        "pi_adversary": 75.0,
+        "pi_cone": 60.0,
+    }
+
+
+def test_the_budget_scale_applies_to_the_studys_preset():
+    """``--budget-scale`` scales the study's frozen budget (its overrides), not the preset's under it."""
+    from chase_escape_baselines import reproduce
+
+    full = reproduce.cmaes_config("agile", 1.0, list(study.STUDY_OVERRIDES))
+    half = reproduce.cmaes_config("agile", 0.5, list(study.STUDY_OVERRIDES), seed=3)
+    assert full.escape_iterations == 100 and full.escapee_forward and full.warm_sigma0 == 0.03
+    assert half.escape_iterations == 50 and half.chase_iterations == tuple(round(n / 2) for n in full.chase_iterations)
+    assert half.seed == 3 and half.escapee_forward
