@@ -26,7 +26,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol
 
-from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.core.checkpoint import atomic_write_bytes
 
 from . import checkpoint_format
 from .checkpoint_format import CHECKPOINT, OLD_CHECKPOINT, OLD_PICKLE_MESSAGE, CheckpointError

@@ -17,14 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from chase_escape.escapees import MLPEscapee, NamedEscapee
-from chase_escape.evaluation import evaluate, resolve_chaser
-from chase_escape.executors import EpisodeTask
-from chase_escape.policies import MLPPolicy
-from chase_escape.records import EpisodeSpec
+from chase_escape.core.records import EpisodeSpec
+from chase_escape.core.scenarios import scenario_config
+from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
+from chase_escape.policies.mlp import MLPPolicy
 from chase_escape.robots import DotBot
-from chase_escape.scenarios import scenario_config
-from chase_escape.world import SIM_TIMESTEP
+from chase_escape.robots.world import SIM_TIMESTEP
+from chase_escape.runtime.evaluation import evaluate, resolve_chaser
+from chase_escape.runtime.executors import EpisodeTask
 
 from .cmaes import CMAES
 

@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.core.checkpoint import atomic_write_bytes
 
-FORMAT = "chase_escape.checkpoint"
+FORMAT = "chase_escape.core.checkpoint"
 VERSION = 1
 CHECKPOINT = "checkpoint.npz"
 #: the name pickled checkpoints had (chase_escape <= 0.1.0); they are refused, never unpickled

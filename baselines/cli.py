@@ -37,11 +37,11 @@ import sys
 from pathlib import Path
 
 from chase_escape import parallel_env, record_episode
-from chase_escape.actors import list_chasers
-from chase_escape.escapees import list_escapees
-from chase_escape.keywords import EXECUTORS
+from chase_escape.core.keywords import EXECUTORS
+from chase_escape.core.scenarios import SCENARIOS
+from chase_escape.policies.actors import list_chasers
+from chase_escape.policies.escapees import list_escapees
 from chase_escape.robots import CHASERS
-from chase_escape.scenarios import SCENARIOS
 
 from .algorithms import ALGORITHMS
 from .base import RunError
@@ -105,7 +105,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def _grid(args: argparse.Namespace) -> int:
     bl = _baselines()
-    from chase_escape.executors import make_executor
+    from chase_escape.runtime.executors import make_executor
 
     grid = {}
     for item in args.grid:
@@ -124,9 +124,9 @@ def _grid(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from chase_escape.evaluation import evaluate
-    from chase_escape.executors import make_executor
-    from chase_escape.metrics import format_summary
+    from chase_escape.core.metrics import format_summary
+    from chase_escape.runtime.evaluation import evaluate
+    from chase_escape.runtime.executors import make_executor
 
     for module in args.imports:
         importlib.import_module(module)
@@ -140,7 +140,7 @@ def _eval(args: argparse.Namespace) -> int:
     policy, chaser = args.chaser_policy, args.chaser
     action_repeat = args.action_repeat
     if policy not in list_chasers():
-        from chase_escape.policies import load_policy
+        from chase_escape.policies.gaits import load_policy
         from chase_escape.robots import policy_chaser
 
         loaded = load_policy(policy, role="chaser")
@@ -163,7 +163,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _paper_table(args: argparse.Namespace) -> int:
     tables = _baselines_module("paper_tables")
-    from chase_escape.executors import make_executor
+    from chase_escape.runtime.executors import make_executor
 
     for module in args.imports:
         importlib.import_module(module)

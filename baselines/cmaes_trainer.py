@@ -31,14 +31,16 @@ from typing import Any
 
 import numpy as np
 
-from chase_escape.escapees import MLPEscapee, make_escapee
-from chase_escape.evaluation import NamedEscapee, evaluation_tasks
-from chase_escape.executors import EpisodeTask, make_executor
-from chase_escape.metrics import summarize
-from chase_escape.policies import FootTrotGenerator, GaitPolicy, MLPPolicy, RunningMeanStd, TrotGenerator
-from chase_escape.records import EpisodeSpec
+from chase_escape.core.metrics import summarize
+from chase_escape.core.records import EpisodeSpec
+from chase_escape.policies.escapees import MLPEscapee, make_escapee
+from chase_escape.policies.gaits import FootTrotGenerator, GaitPolicy, TrotGenerator
+from chase_escape.policies.mlp import MLPPolicy
+from chase_escape.policies.normalisation import RunningMeanStd
 from chase_escape.robots import DotBot, chaser_dims
-from chase_escape.world import SIM_TIMESTEP
+from chase_escape.robots.world import SIM_TIMESTEP
+from chase_escape.runtime.evaluation import NamedEscapee, evaluation_tasks
+from chase_escape.runtime.executors import EpisodeTask, make_executor
 
 from .base import RunError
 from .checkpoint_format import CHECKPOINT

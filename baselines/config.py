@@ -123,7 +123,7 @@ class EnvConfig(ConfigMixin):
 
     def check_env(self) -> None:
         """The env fields' ranges (called from each trainer config's ``__post_init__``)."""
-        from chase_escape.rewards import check_progress_discount
+        from chase_escape.core.rewards import check_progress_discount
         from chase_escape.robots import CHASERS
 
         if self.chaser not in CHASERS:
@@ -169,7 +169,7 @@ class CMAESConfig(EnvConfig):
     batched: bool = _f(
         True,
         "kinematic chasers: step each worker's episodes as one array batch "
-        "(chase_escape.batched; returns equal to ~1e-12, outcomes exactly)",
+        "(chase_escape.envs.batched; returns equal to ~1e-12, outcomes exactly)",
     )
     # Learning-speed levers (docs/training.md); the defaults are the paper's protocol.
     policy: str = _f(
@@ -243,7 +243,7 @@ class CMAESConfig(EnvConfig):
 
 
 def check_executor(kind: str) -> None:
-    from chase_escape.keywords import check_executor as check
+    from chase_escape.core.keywords import check_executor as check
 
     check(kind)
 

@@ -21,7 +21,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.core.checkpoint import atomic_write_bytes
 
 from .algorithms import algorithm, default_config, make_algorithm
 from .checkpoint_format import has_checkpoint

@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from chase_escape.actors import FunctionPolicy
-from chase_escape.escapees import make_escapee
-from chase_escape.evaluation import evaluate
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
-from chase_escape.records import AGENTS, CHASER, ESCAPEE
-from chase_escape.rollouts import play
+from chase_escape.core.records import AGENTS, CHASER, ESCAPEE
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.policies.actors import FunctionPolicy
+from chase_escape.policies.escapees import make_escapee
+from chase_escape.runtime.evaluation import evaluate
+from chase_escape.runtime.rollouts import play
 
 from .base import RunError
 from .checkpoint_format import CHECKPOINT

@@ -18,8 +18,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from chase_escape.policies import MLPPolicy
-from chase_escape.records import AGENTS, CHASER, ESCAPEE
+from chase_escape.core.records import AGENTS, CHASER, ESCAPEE
+from chase_escape.policies.mlp import MLPPolicy
 
 
 def _mlp(n_in: int, n_out: int, hidden: tuple[int, ...], out_tanh: bool) -> nn.Sequential:

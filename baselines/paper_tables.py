@@ -32,11 +32,11 @@ from typing import Any
 
 import numpy as np
 
-from chase_escape.checkpoint import atomic_write_bytes
-from chase_escape.evaluation import evaluation_tasks
-from chase_escape.metrics import summarize
+from chase_escape.core.checkpoint import atomic_write_bytes
+from chase_escape.core.metrics import summarize
+from chase_escape.core.scenarios import scenario_config
 from chase_escape.robots import CHASERS, KINEMATIC_CHASERS, chaser_spec
-from chase_escape.scenarios import scenario_config
+from chase_escape.runtime.evaluation import evaluation_tasks
 
 #: Table I's columns: the training environments, by the name of their scenario
 TRAINING_ENVIRONMENTS = {"Cone": "cone", "Circular": "circular", "Zigzag": "zigzag", "Adversary": "learned"}
@@ -72,7 +72,7 @@ class ChaserEntry:
 def chaser_entry(item: str) -> ChaserEntry:
     """``LABEL=SPEC`` or ``SPEC``; SPEC a policy ``.npz``, a run folder (its ``chaser.npz``),
     ``pursuit`` or another registered chaser name. A bad spec is a ``ValueError`` naming it."""
-    from chase_escape.actors import list_chasers
+    from chase_escape.policies.actors import list_chasers
 
     label, sep, spec = item.partition("=")
     if not sep:
@@ -87,7 +87,7 @@ def chaser_entry(item: str) -> ChaserEntry:
     if not path.is_file():
         raise ValueError(f"chaser {item!r}: expected a policy .npz, a run folder with chaser.npz or 'pursuit', "
                          f"found no file {path}")  # fmt: skip
-    from chase_escape.policies import load_policy
+    from chase_escape.policies.gaits import load_policy
 
     policy = load_policy(path, role="chaser")
     meta = policy.metadata
@@ -219,7 +219,7 @@ def unseen_test(chasers: Sequence[ChaserEntry], escapees: Sequence[str], episode
 
 
 def _executor(executor: Any) -> Any:
-    from chase_escape.executors import SerialExecutor
+    from chase_escape.runtime.executors import SerialExecutor
 
     return executor or SerialExecutor()
 
@@ -279,8 +279,8 @@ def plot_sine_trajectories(chasers: Sequence[ChaserEntry], seeds: Sequence[int],
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from chase_escape.executors import EpisodeTask
-    from chase_escape.records import EpisodeSpec
+    from chase_escape.core.records import EpisodeSpec
+    from chase_escape.runtime.executors import EpisodeTask
 
     robot = table_robot(chasers, robot)
     tasks = [

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from chase_escape.records import AGENTS, CHASER, Transition
+from chase_escape.core.records import AGENTS, CHASER, Transition
 
 
 class ReplayBuffer:

@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from chase_escape import parallel_env, record_episode
-from chase_escape.checkpoint import atomic_write_bytes
-from chase_escape.evaluation import evaluate
-from chase_escape.executors import make_executor
-from chase_escape.metrics import format_summary
+from chase_escape.core.checkpoint import atomic_write_bytes
+from chase_escape.core.metrics import format_summary
+from chase_escape.runtime.evaluation import evaluate
+from chase_escape.runtime.executors import make_executor
 
 from .algorithms import read_run
 from .base import RunError

@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.core.checkpoint import atomic_write_bytes
 
 from . import paper_tables
 from .algorithms import default_config, make_algorithm
@@ -182,7 +182,7 @@ def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any =
 def reproduce(out: str | Path, robot: str = "agile", episodes: int = 100, budget_scale: float = 1.0,
               overrides: list[str] = (), seed: int = 0) -> str:  # fmt: skip
     """:func:`train_all`, then :func:`run_tables` on the pool executor; the printed report."""
-    from chase_escape.executors import make_executor
+    from chase_escape.runtime.executors import make_executor
 
     t0 = time.perf_counter()
     status = train_all(out, robot, budget_scale, overrides, seed)

@@ -26,7 +26,7 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
-from chase_escape.checkpoint import atomic_write_bytes
+from chase_escape.core.checkpoint import atomic_write_bytes
 
 from . import checkpoint_format
 from .base import load_checkpoint, open_run_dir
@@ -43,7 +43,7 @@ PREFIXES = ("charts/", "losses/", "eval/")
 
 
 def eval_metrics(summary: dict[str, Any]) -> dict[str, float]:
-    """The ``eval/`` metrics of an evaluation summary (:func:`chase_escape.metrics.summarize`)."""
+    """The ``eval/`` metrics of an evaluation summary (:func:`chase_escape.core.metrics.summarize`)."""
     return {"eval/chaser_return": summary["chaser_return_mean"], "eval/chaser_return_std": summary["chaser_return_std"],
             "eval/escapee_return": summary["escapee_return_mean"], "eval/catch_rate": summary["catch_rate"],
             "eval/fall_rate": summary["fall_rate"], "eval/catches": summary["mean_catches"]}  # fmt: skip

@@ -31,10 +31,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from chase_escape.checkpoint import atomic_write_bytes
-from chase_escape.evaluation import evaluate
-from chase_escape.policies import MLPPolicy
-from chase_escape.wrappers import ChaserEnv
+from chase_escape.core.checkpoint import atomic_write_bytes
+from chase_escape.policies.mlp import MLPPolicy
+from chase_escape.runtime.evaluation import evaluate
+from chase_escape.single_agent.wrappers import ChaserEnv
 
 from .base import RunError
 from .config import ENV_HELP, EnvConfig, _f

@@ -31,9 +31,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from chase_escape.checkpoint import atomic_write_bytes
-from chase_escape.evaluation import evaluate
-from chase_escape.scenarios import Sine
+from chase_escape.core.checkpoint import atomic_write_bytes
+from chase_escape.core.scenarios import Sine
+from chase_escape.runtime.evaluation import evaluate
 
 from . import paper_tables, reproduce, statistics
 from .best_response import PRESETS, BestResponseConfig, exploitability
@@ -120,7 +120,7 @@ def run_study(out: str | Path, robot: str = "agile", seeds: list[int] = (0, 1, 2
     unseen catch on the pooled held-out sets of ``seeds``; then the aggregate. Every result is a
     file under ``out/evaluations`` written once, so a rerun continues where it stopped and a
     partial study already aggregates the seeds it has."""
-    from chase_escape.executors import make_executor
+    from chase_escape.runtime.executors import make_executor
 
     out = Path(out)
     overrides = [*STUDY_OVERRIDES, *overrides]

@@ -30,9 +30,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 from chase_escape import MLPPolicy, rollout  # noqa: E402
-from chase_escape.batched_rollout import rollout_batch  # noqa: E402
-from chase_escape.escapees import MLPEscapee, NamedEscapee  # noqa: E402
-from chase_escape.pettingzoo_env import ChaseEscapeEnv  # noqa: E402
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv  # noqa: E402
+from chase_escape.policies.escapees import MLPEscapee, NamedEscapee  # noqa: E402
+from chase_escape.runtime.batched_rollout import rollout_batch  # noqa: E402
 
 #: ``distinct``: every episode its own chaser and escapee weights (the worst case for the batch);
 #: ``population``: a CMA-ES chase iteration's layout (``cmaes_trainer._chase_iteration``): n / 2

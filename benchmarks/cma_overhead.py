@@ -16,8 +16,8 @@ import time
 import numpy as np
 
 from chase_escape import MLPPolicy
-from chase_escape.evaluation import evaluation_tasks
-from chase_escape.executors import ProcessExecutor
+from chase_escape.runtime.evaluation import evaluation_tasks
+from chase_escape.runtime.executors import ProcessExecutor
 from chase_escape_baselines.cmaes import CMAES
 
 POPSIZE = 256

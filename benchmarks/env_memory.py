@@ -33,7 +33,7 @@ def rss():
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * page
 import pybullet as p, pybullet_data
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.robots.laikago import URDF
 keep = []
 if kind == "env":  # one throwaway first, so that module-level caches are not charged to the copies

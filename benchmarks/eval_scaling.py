@@ -15,8 +15,8 @@ import tempfile
 import time
 
 from chase_escape import MLPPolicy
-from chase_escape.evaluation import evaluation_tasks
-from chase_escape.executors import ProcessExecutor, RayExecutor
+from chase_escape.runtime.evaluation import evaluation_tasks
+from chase_escape.runtime.executors import ProcessExecutor, RayExecutor
 
 
 def steps_per_second(executor, tasks) -> float:

@@ -31,8 +31,8 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
-from chase_escape.policies import FootTrotGenerator, TrotGenerator
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.policies.gaits import FootTrotGenerator, TrotGenerator
 from chase_escape.robots.laikago import MOTOR_JOINTS, REFERENCE_POSE, URDF, LaikagoConfig
 
 TOES = (3, 7, 11, 15)  # the toe links of FR, FL, RR, RL

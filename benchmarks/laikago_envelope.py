@@ -46,10 +46,10 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
 
 def track(chaser: str, scenario: str, seed: int, max_seconds: float) -> dict[str, Any]:
     """One episode's planar track of the base (x, y, yaw per policy step) and how it ended."""
-    from chase_escape.pettingzoo_env import ChaseEscapeEnv
-    from chase_escape.policies import load_policy
+    from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+    from chase_escape.policies.gaits import load_policy
     from chase_escape.robots import policy_chaser
-    from chase_escape.rollouts import play
+    from chase_escape.runtime.rollouts import play
 
     policy = load_policy(chaser, role="chaser")
     repeat = int(policy.metadata.get("action_repeat", 1))

@@ -43,9 +43,9 @@ from typing import Any
 
 import numpy as np
 
-from chase_escape.evaluation import evaluation_tasks
-from chase_escape.metrics import summarize
-from chase_escape.world import SIM_TIMESTEP
+from chase_escape.core.metrics import summarize
+from chase_escape.robots.world import SIM_TIMESTEP
+from chase_escape.runtime.evaluation import evaluation_tasks
 from chase_escape_baselines.cmaes_trainer import CMAESTrainer
 from chase_escape_baselines.config import CMAESConfig, EnvConfig
 from chase_escape_baselines.presets import preset
@@ -273,8 +273,8 @@ def retest(run_dirs: list[str], zigzag_episodes: int, sine_episodes: int, worker
     """One row per run folder: its last CMA mean (``chaser_current.npz``; or a policy file of the
     folder, e.g. ``RUN/chaser_gen1.npz``) on more held-out seeds than the runs' own tests (10 zigzag
     episodes per point, where one fall is 10 points)."""
-    from chase_escape.executors import make_executor
-    from chase_escape.policies import load_policy
+    from chase_escape.policies.gaits import load_policy
+    from chase_escape.runtime.executors import make_executor
     from chase_escape_baselines.algorithms import read_run
 
     print(f"| run | zigzag catches / 6 s (+- s.e., {zigzag_episodes} seeds) | zigzag fell % "

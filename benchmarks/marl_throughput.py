@@ -10,7 +10,7 @@ import argparse
 import tempfile
 import time
 
-from chase_escape.rollouts import play
+from chase_escape.runtime.rollouts import play
 from chase_escape_baselines.matd3 import MATD3Trainer, NoisyActor, config_for
 
 

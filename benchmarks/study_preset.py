@@ -29,14 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
-from chase_escape.escapees import MLPEscapee, NamedEscapee, make_escapee
-from chase_escape.evaluation import evaluate
-from chase_escape.executors import EpisodeTask, make_executor
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
-from chase_escape.policies import MLPPolicy
-from chase_escape.records import EpisodeSpec
-from chase_escape.rollouts import rollout
-from chase_escape.scenarios import Sine
+from chase_escape.core.records import EpisodeSpec
+from chase_escape.core.scenarios import Sine
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.policies.escapees import MLPEscapee, NamedEscapee, make_escapee
+from chase_escape.policies.mlp import MLPPolicy
+from chase_escape.runtime.evaluation import evaluate
+from chase_escape.runtime.executors import EpisodeTask, make_executor
+from chase_escape.runtime.rollouts import rollout
 from chase_escape_baselines.best_response import BestResponseConfig, escape_rate, train_best_responses
 from chase_escape_baselines.cmaes import CMAES
 from chase_escape_baselines.paper_tables import escapee_set

@@ -21,7 +21,7 @@ import pybullet as p
 
 import chase_escape
 from chase_escape.robots.laikago import LOWER_LIMITS, MOTOR_JOINTS, REFERENCE_POSE, UPPER_LIMITS, URDF
-from chase_escape.world import World
+from chase_escape.robots.world import World
 
 
 class PlainLoop:

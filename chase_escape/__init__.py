@@ -15,31 +15,82 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.2.0"
 
 # The public names load their modules on first use (PEP 562), so that importing a pure module such
-# as ``chase_escape.rewards`` or ``chase_escape.metrics`` loads no simulator, PettingZoo or Gymnasium.
+# as ``chase_escape.core.rewards`` or ``chase_escape.core.metrics`` loads no simulator, PettingZoo or Gymnasium.
 # No submodule shares a name with a public function (``env``, ``rollout``): the package is a plain
 # module, which cloudpickle (RLlib's register_env, spawn-based vectorisers) can pickle by reference.
 _LAZY = {
-    "CHASER": "records", "ESCAPEE": "records", "Episode": "records", "EpisodeSpec": "records", "Transition": "records",
-    "ChaseEscapeEnv": "pettingzoo_env",
-    "Policy": "actors", "FunctionPolicy": "actors", "make_chaser": "actors", "register_chaser": "actors",
-    "unregister_chaser": "actors", "list_chasers": "actors",
-    "EscapeePolicy": "escapees", "list_escapees": "escapees", "make_escapee": "escapees",
-    "register_escapee": "escapees", "unregister_escapee": "escapees",
-    "Evaluation": "evaluation", "evaluate": "evaluation",
-    "GaitPolicy": "policies", "MLPPolicy": "policies", "load_policy": "policies",
-    "record_episode": "video", "save_video": "video",
-    "DotBotConfig": "robots", "LaikagoConfig": "robots", "UnicycleConfig": "robots", "AgileConfig": "robots",
-    "play": "rollouts", "rollout": "rollouts",
-    "SCENARIOS": "scenarios", "Circular": "scenarios", "Cone": "scenarios", "Learned": "scenarios",
-    "Sine": "scenarios", "StaticZigzag": "scenarios", "Zigzag": "scenarios",
-    "ChaserEnv": "wrappers", "EscapeeEnv": "wrappers", "ChaserVectorEnv": "vector",
-    "BatchedParallelEnv": "batched",
-}  # fmt: skip
-_SUBMODULES = ("geometry", "scripted")
+    name: module
+    for module, names in {
+        "core.records": (
+            "CHASER",
+            "ESCAPEE",
+            "Episode",
+            "EpisodeSpec",
+            "Transition",
+        ),
+        "envs.pettingzoo_env": ("ChaseEscapeEnv",),
+        "policies.actors": (
+            "Policy",
+            "FunctionPolicy",
+            "make_chaser",
+            "register_chaser",
+            "unregister_chaser",
+            "list_chasers",
+        ),
+        "policies.escapees": (
+            "EscapeePolicy",
+            "list_escapees",
+            "make_escapee",
+            "register_escapee",
+            "unregister_escapee",
+        ),
+        "runtime.evaluation": (
+            "Evaluation",
+            "evaluate",
+        ),
+        "policies.gaits": (
+            "GaitPolicy",
+            "load_policy",
+        ),
+        "policies.mlp": ("MLPPolicy",),
+        "runtime.video": (
+            "record_episode",
+            "save_video",
+        ),
+        "robots": (
+            "DotBotConfig",
+            "LaikagoConfig",
+            "UnicycleConfig",
+            "AgileConfig",
+        ),
+        "runtime.rollouts": (
+            "play",
+            "rollout",
+        ),
+        "core.scenarios": (
+            "SCENARIOS",
+            "Circular",
+            "Cone",
+            "Learned",
+            "Sine",
+            "StaticZigzag",
+            "Zigzag",
+        ),
+        "single_agent.wrappers": (
+            "ChaserEnv",
+            "EscapeeEnv",
+        ),
+        "single_agent.vector": ("ChaserVectorEnv",),
+        "envs.batched": ("BatchedParallelEnv",),
+    }.items()
+    for name in names
+}
+#: the layers (docs/index.md), reachable as attributes: ``chase_escape.core.scenarios``
+_SUBPACKAGES = ("core", "envs", "policies", "robots", "runtime", "single_agent")
 
 
 def __getattr__(name: str) -> Any:
-    if name in _SUBMODULES:
+    if name in _SUBPACKAGES:
         return importlib.import_module(f".{name}", __name__)
     if name in _LAZY:
         value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
@@ -53,12 +104,12 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
-    from .pettingzoo_env import ChaseEscapeEnv
+    from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 
 
 def parallel_env(**kwargs: Any) -> ChaseEscapeEnv:
     """The PettingZoo ``ParallelEnv``; keywords as :class:`ChaseEscapeEnv`."""
-    from .pettingzoo_env import ChaseEscapeEnv
+    from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 
     return ChaseEscapeEnv(**kwargs)
 
@@ -67,7 +118,7 @@ def env(**kwargs: Any):
     """The AEC view, through PettingZoo's own ``parallel_to_aec`` conversion."""
     from pettingzoo.utils.conversions import parallel_to_aec
 
-    from .pettingzoo_env import ChaseEscapeEnv
+    from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 
     return parallel_to_aec(ChaseEscapeEnv(**kwargs))
 

@@ -1,4 +1,4 @@
-"""The one policy contract (chase_escape.actors): both roles, both escapee units, the chaser registry."""
+"""The one policy contract (chase_escape.policies.actors): both roles, both escapee units, the chaser registry."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import pytest
 
 import chase_escape
 from chase_escape import MLPPolicy, evaluate, list_chasers, make_chaser, register_chaser, rollout, unregister_chaser
-from chase_escape.escapees import MLPEscapee
-from chase_escape.executors import ProcessExecutor
+from chase_escape.policies.escapees import MLPEscapee
 from chase_escape.robots import DotBotConfig
-from chase_escape.rollouts import play
+from chase_escape.runtime.executors import ProcessExecutor
+from chase_escape.runtime.rollouts import play
 
 CLI = [sys.executable, "-m", "chase_escape_baselines.cli"]  # the chase-escape command
 

@@ -8,11 +8,11 @@ import pytest
 from test_batched import _assert_same
 
 from chase_escape import MLPPolicy, rollout
-from chase_escape.batched_rollout import rollout_batch
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.core.scenarios import SCENARIOS
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.robots import AgileConfig, chaser_dims
-from chase_escape.scenarios import SCENARIOS
-from chase_escape.world import SIM_TIMESTEP
+from chase_escape.robots.world import SIM_TIMESTEP
+from chase_escape.runtime.batched_rollout import rollout_batch
 
 CFG = AgileConfig(max_speed=2.5, max_accel=4.0, max_turn_rate=2.5, max_turn_accel=12.0, tip_lateral_accel=3.0)
 

@@ -7,8 +7,8 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import chase_escape
+from chase_escape.core.scenarios import SCENARIOS
 from chase_escape.robots import CHASERS
-from chase_escape.scenarios import SCENARIOS
 
 CASES = [(c, s) for c in sorted(CHASERS) for s in sorted(SCENARIOS)]
 
@@ -61,7 +61,7 @@ def test_unicycle_spaces(make_env):
     assert env.state().shape == (9,)
 
 
-# --- finite observation and state boxes (chase_escape.bounds) -----------------------------------
+# --- finite observation and state boxes (chase_escape.envs.bounds) -----------------------------------
 def test_unicycle_boxes_are_the_twist_limits_and_the_episode_reach():
     env = chase_escape.parallel_env(chaser="unicycle", scenario="cone", max_steps=50)
     reach = 3.0 + (3.0 + 2.0) * 50 * 0.002  # farthest placement + both top speeds x 0.1 s

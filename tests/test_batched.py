@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from chase_escape import MLPPolicy, rollout
-from chase_escape.batched import BatchedParallelEnv
-from chase_escape.batched_rollout import rollout_batch
-from chase_escape.escapees import MLPEscapee, NamedEscapee
-from chase_escape.executors import EpisodeTask, run_tasks
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
-from chase_escape.records import EpisodeSpec
-from chase_escape.scenarios import SCENARIOS
+from chase_escape.core.records import EpisodeSpec
+from chase_escape.core.scenarios import SCENARIOS
+from chase_escape.envs.batched import BatchedParallelEnv
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
+from chase_escape.runtime.batched_rollout import rollout_batch
+from chase_escape.runtime.executors import EpisodeTask, run_tasks
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.presets import preset
 
@@ -52,7 +52,7 @@ def _assert_same(single, batch):
 def test_batch_equals_single_env_episode_by_episode(scenario):
     rng = np.random.default_rng(1)
     kw = {"chaser": "unicycle", "scenario": scenario, "max_steps": 1500 if scenario == "sine" else 1000}
-    if scenario == "learned-gains":  # the heading discount on gains only (chase_escape.rewards)
+    if scenario == "learned-gains":  # the heading discount on gains only (chase_escape.core.rewards)
         kw.update(scenario="learned", progress_discount="gains")
     chasers, escapees = _mixed_population(12, rng)
     seeds = list(range(40, 52))
@@ -82,7 +82,7 @@ def test_batch_equals_single_env_episode_by_episode(scenario):
 
 
 def test_episodes_sharing_one_stateful_escapee_object_do_not_mix_its_state():
-    from chase_escape.evaluation import resolve_escapee
+    from chase_escape.runtime.evaluation import resolve_escapee
 
     shared = resolve_escapee("random")  # one object for every episode, as evaluate() passes it
     kw = {"chaser": "unicycle", "scenario": "learned", "max_steps": 600}
@@ -188,7 +188,7 @@ def test_chaser_vector_env_is_sync_vector_env_of_chaser_envs(escapee):
     import gymnasium as gym
 
     from chase_escape import ChaserEnv
-    from chase_escape.vector import ChaserVectorEnv
+    from chase_escape.single_agent.vector import ChaserVectorEnv
 
     rng = np.random.default_rng(3)
     if escapee == "learned":

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from chase_escape.geometry import Pose2D
+from chase_escape.core.geometry import Pose2D
 from chase_escape.robots import DotBot, DotBotConfig, unicycle_step
 
 

@@ -11,7 +11,7 @@ import pytest
 
 import chase_escape
 from chase_escape import ChaserEnv, MLPPolicy, evaluate, list_escapees, make_escapee, register_escapee
-from chase_escape.escapees import unregister_escapee
+from chase_escape.policies.escapees import unregister_escapee
 
 RUNNER = '''
 class Runner:
@@ -113,11 +113,11 @@ def test_unknown_and_duplicate_names():
         make_escapee("nope")
     with pytest.raises(ValueError, match="is built in; register yours under another name"):
         register_escapee("static", lambda: None)
-    register_escapee("tmp_escapee", chase_escape.escapees.StaticEscapee)
+    register_escapee("tmp_escapee", chase_escape.policies.escapees.StaticEscapee)
     with pytest.raises(ValueError, match="already registered; pass overwrite=True"):
         register_escapee("tmp_escapee", lambda: None)
-    register_escapee("tmp_escapee", chase_escape.escapees.FleeEscapee, overwrite=True)
-    assert isinstance(make_escapee("tmp_escapee"), chase_escape.escapees.FleeEscapee)
+    register_escapee("tmp_escapee", chase_escape.policies.escapees.FleeEscapee, overwrite=True)
+    assert isinstance(make_escapee("tmp_escapee"), chase_escape.policies.escapees.FleeEscapee)
     unregister_escapee("tmp_escapee")
     register_escapee("bad_escapee", lambda: object())
     try:
@@ -128,9 +128,9 @@ def test_unknown_and_duplicate_names():
 
 
 def test_module_attr_string_factory():
-    register_escapee("str_flee", "chase_escape.escapees:FleeEscapee")
+    register_escapee("str_flee", "chase_escape.policies.escapees:FleeEscapee")
     try:
-        assert isinstance(make_escapee("str_flee"), chase_escape.escapees.FleeEscapee)
+        assert isinstance(make_escapee("str_flee"), chase_escape.policies.escapees.FleeEscapee)
     finally:
         unregister_escapee("str_flee")
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from chase_escape import MLPPolicy, evaluate
-from chase_escape.executors import ProcessExecutor, RayExecutor, SerialExecutor
+from chase_escape.runtime.executors import ProcessExecutor, RayExecutor, SerialExecutor
 
 ENV = {"chaser": "unicycle", "scenario": "learned"}
 ESCAPEES = ["static", "flee", "circle", "random"]
@@ -88,7 +88,7 @@ if sys.argv[1] == "ray-first":
     import ray  # noqa: F401  (the driver's auth mode is fixed here, before chase_escape runs)
 import numpy as np
 from chase_escape import MLPPolicy, evaluate
-from chase_escape.executors import RayExecutor, SerialExecutor
+from chase_escape.runtime.executors import RayExecutor, SerialExecutor
 
 env = {"chaser": "unicycle", "scenario": "learned", "max_steps": 200}
 chaser = MLPPolicy.random(5, 2, np.random.default_rng(0), scale=0.5)
@@ -130,7 +130,7 @@ _CLUSTER_SCRIPT = """
 import sys
 import numpy as np
 from chase_escape import MLPPolicy, evaluate
-from chase_escape.executors import RayExecutor, SerialExecutor
+from chase_escape.runtime.executors import RayExecutor, SerialExecutor
 
 env = {"chaser": "unicycle", "scenario": "learned", "max_steps": 200}
 chaser = MLPPolicy.random(5, 2, np.random.default_rng(0), scale=0.5)

@@ -1,4 +1,4 @@
-"""The game on plain arrays (chase_escape.game), driven through its public surface, and the
+"""The game on plain arrays (chase_escape.envs.game), driven through its public surface, and the
 PettingZoo adapter over it: the same episode either way."""
 
 from __future__ import annotations
@@ -10,12 +10,12 @@ import pybullet as p
 import pytest
 
 from chase_escape import rollout
-from chase_escape.game import ChaseEscapeGame
-from chase_escape.geometry import Pose2D
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.core.geometry import Pose2D
+from chase_escape.core.scenarios import scenario_config
+from chase_escape.envs.game import ChaseEscapeGame
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.policies.scripted import pursuit_action
 from chase_escape.robots import chaser_config
-from chase_escape.scenarios import scenario_config
-from chase_escape.scripted import pursuit_action
 
 STILL = np.zeros(2)
 

@@ -6,7 +6,7 @@ import csv
 
 import pytest
 
-from chase_escape.executors import ProcessExecutor
+from chase_escape.runtime.executors import ProcessExecutor
 from chase_escape_baselines.grid import grid_points, grid_search
 
 BASE = ["episodes=4", "learning_starts=100", "batch_size=32", "eval_every=4", "eval_episodes=2", "max_steps=50",
@@ -37,7 +37,7 @@ def test_grid_search_through_the_pool(tmp_path):
 
 
 def test_a_new_grid_in_the_same_folder_trains_its_own_trials(tmp_path):
-    from chase_escape.executors import SerialExecutor
+    from chase_escape.runtime.executors import SerialExecutor
 
     base = [*BASE, "episodes=2"]
     first = grid_search("matd3", {"actor_lr": ["0.01"]}, tmp_path / "g", SerialExecutor(), base=base)

@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 
 from chase_escape import MLPPolicy, rollout
-from chase_escape.policies import FootTrotGenerator, GaitPolicy, RunningMeanStd, TrotGenerator, load_policy
-from chase_escape.records import CHASER, ESCAPEE
+from chase_escape.core.records import CHASER, ESCAPEE
+from chase_escape.policies.gaits import FootTrotGenerator, GaitPolicy, TrotGenerator, load_policy
+from chase_escape.policies.normalisation import RunningMeanStd
 from chase_escape.robots.laikago import REFERENCE_POSE
 from chase_escape.robots.laikago_kinematics import joint_angles, toe_positions
-from chase_escape.rollouts import play
+from chase_escape.runtime.rollouts import play
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.cmaes import CMAES
 from chase_escape_baselines.config import CMAESConfig
@@ -157,8 +158,8 @@ def test_action_repeat_holds_the_command_for_its_simulation_steps(make_env):
 
 # --- the Laikago's action scale -----------------------------------------------------------------
 def test_action_scale_sets_the_desired_angles_and_travels_with_the_saved_policy(tmp_path, make_env):
-    from chase_escape.evaluation import evaluate
     from chase_escape.robots import LaikagoConfig, policy_chaser
+    from chase_escape.runtime.evaluation import evaluate
     from chase_escape_baselines import cli
 
     assert CMAESConfig().env_kwargs("static_zigzag", "chase")["chaser"] == "laikago"  # runs from before: a name
@@ -410,8 +411,8 @@ def test_learning_speed_tests_run_the_default_physics_unless_asked_for_the_train
     import importlib.util
     from pathlib import Path
 
-    from chase_escape.executors import SerialExecutor
     from chase_escape.robots import chaser_dims
+    from chase_escape.runtime.executors import SerialExecutor
 
     path = Path(__file__).resolve().parents[1] / "benchmarks" / "learning_speed.py"
     spec = importlib.util.spec_from_file_location("learning_speed", path)

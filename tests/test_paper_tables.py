@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from chase_escape import rollout
-from chase_escape.geometry import Pose2D
-from chase_escape.metrics import summarize
-from chase_escape.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.core.geometry import Pose2D
+from chase_escape.core.metrics import summarize
+from chase_escape.core.scenarios import Sine, Unseen
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.robots import AgileConfig
-from chase_escape.scenarios import Sine, Unseen
-from chase_escape.world import SIM_TIMESTEP
+from chase_escape.robots.world import SIM_TIMESTEP
 from chase_escape_baselines import paper_tables
 from chase_escape_baselines.cli import main
 
@@ -239,7 +239,7 @@ def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_ret
 
 
 def test_a_table_row_runs_the_laikago_its_policy_was_trained_on(tmp_path):
-    from chase_escape.policies import MLPPolicy
+    from chase_escape.policies.mlp import MLPPolicy
     from chase_escape.robots import LaikagoConfig
 
     meta = {"robot": "laikago", "role": "chaser", "action_repeat": 4}

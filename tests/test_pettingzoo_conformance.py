@@ -47,10 +47,10 @@ def test_the_package_is_a_plain_module_that_cloudpickle_sends_to_a_spawned_proce
     assert out.returncode == 0, out.stderr.decode()[-2000:]
     assert out.stdout.decode().split()[-3:] == ["ChaseEscapeEnv", "['chaser_0',", "'escapee_0']"]
     # the names that share a submodule's old name are the functions, whatever was imported before
-    importlib.import_module("chase_escape.pettingzoo_env")
-    importlib.import_module("chase_escape.rollouts")
+    importlib.import_module("chase_escape.envs.pettingzoo_env")
+    importlib.import_module("chase_escape.runtime.rollouts")
 
-    assert callable(chase_escape.env) and chase_escape.rollout.__module__ == "chase_escape.rollouts"
+    assert callable(chase_escape.env) and chase_escape.rollout.__module__ == "chase_escape.runtime.rollouts"
 
 
 def test_max_cycles_is_pettingzoos_name_for_the_episode_length():

@@ -19,9 +19,9 @@ import pytest
 
 import chase_escape
 from chase_escape import MLPPolicy, evaluate, rollout
-from chase_escape.escapees import make_escapee, register_escapee, unregister_escapee
-from chase_escape.executors import ProcessExecutor
-from chase_escape.records import CHASER, ESCAPEE
+from chase_escape.core.records import CHASER, ESCAPEE
+from chase_escape.policies.escapees import make_escapee, register_escapee, unregister_escapee
+from chase_escape.runtime.executors import ProcessExecutor
 from chase_escape_baselines import checkpoint_format
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.base import RunError, RunLock
@@ -321,7 +321,7 @@ def test_a_plugin_reusing_a_builtin_name_does_not_break_import(tmp_path):
     (tmp_path / "badplugin.py").write_text("class Cls:\n    def reset(self, rng): pass\n"
                                            "    def act(self, o, i): return 0.5, 0.0\n")  # fmt: skip
     script = ("import warnings; warnings.simplefilter('always')\n"
-              "import chase_escape\nfrom chase_escape.escapees import FleeEscapee, make_escapee\n"
+              "import chase_escape\nfrom chase_escape.policies.escapees import FleeEscapee, make_escapee\n"
               "assert isinstance(make_escapee('flee'), FleeEscapee)\n"
               "print(type(make_escapee('sidestep')).__name__)")  # fmt: skip
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from chase_escape import record_episode
-from chase_escape.render import CHASER_TRAIL, ESCAPEE_TRAIL
+from chase_escape.envs.render import CHASER_TRAIL, ESCAPEE_TRAIL
 
 
 def _count(frame, colour):
@@ -45,7 +45,7 @@ def test_record_episode_needs_rgb_array(make_env, tmp_path):
 
 
 def test_trail_breaks_at_a_re_placement(make_env):
-    from chase_escape.geometry import Pose2D
+    from chase_escape.core.geometry import Pose2D
 
     env = make_env(chaser="unicycle", scenario="cone", render_mode="rgb_array", render_size=(96, 72))
     env.reset(seed=0)

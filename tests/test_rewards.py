@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from chase_escape.geometry import Pose2D, planar_to_local
-from chase_escape.rewards import chaser_reward, escapee_reward
+from chase_escape.core.geometry import Pose2D, planar_to_local
+from chase_escape.core.rewards import chaser_reward, escapee_reward
 
 STILL = {"escapee_0": np.zeros(2)}
 
@@ -109,7 +109,7 @@ def test_d_min_per_episode_via_reset_options(make_env):
 
 
 def test_pursuit_catches_static_targets(make_env):
-    from chase_escape.scripted import pursuit
+    from chase_escape.policies.scripted import pursuit
 
     env = make_env(chaser="unicycle", scenario="cone")
     obs, _ = env.reset(seed=0)

@@ -9,8 +9,8 @@ import pytest
 
 import chase_escape
 from chase_escape import MLPPolicy, play, rollout
-from chase_escape.metrics import summarize
-from chase_escape.rollouts import symmetry_penalty
+from chase_escape.core.metrics import summarize
+from chase_escape.runtime.rollouts import symmetry_penalty
 
 
 def test_symmetry_term_on_hand_built_unicycle_policies(make_env):

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from chase_escape.geometry import Pose2D, planar_to_local
-from chase_escape.scenarios import Circular, Cone, Sine, StaticZigzag, Zigzag, scenario_config
+from chase_escape.core.geometry import Pose2D, planar_to_local
+from chase_escape.core.scenarios import Circular, Cone, Sine, StaticZigzag, Zigzag, scenario_config
 
 
 def _bearings(cfg, chaser, n=500):
@@ -75,7 +75,7 @@ def test_sine_episode_ends_with_an_escape(make_env):
 
 
 def test_sine_episode_ends_on_catch(make_env):
-    from chase_escape.scripted import pursuit
+    from chase_escape.policies.scripted import pursuit
 
     env = make_env(chaser="unicycle", scenario="sine")
     obs, _ = env.reset(seed=0)

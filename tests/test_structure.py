@@ -71,20 +71,22 @@ def test_no_import_cycle_in_the_packages():
     for node in sorted(graph):
         if node not in state:
             visit(node, [])
-    assert graph["chase_escape.pettingzoo_env"], "the parser found no import at all: the test would pass vacuously"
+    assert graph["chase_escape.envs.pettingzoo_env"], "the parser found no import at all: the test would pass vacuously"
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
-@pytest.mark.parametrize("module", ["rewards", "metrics", "scenarios", "geometry", "records", "checkpoint", "keywords"])
+@pytest.mark.parametrize(
+    "module", ["rewards", "metrics", "scenarios", "geometry", "records", "checkpoint", "keywords", "registry"]
+)
 def test_pure_modules_load_no_simulator(module):
-    code = (f"import sys, chase_escape.{module}; "
+    code = (f"import sys, chase_escape.core.{module}; "
             "print([m for m in ('pybullet', 'pettingzoo', 'gymnasium', 'torch') if m in sys.modules])")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip() == "[]"
 
 
 def test_the_game_module_needs_no_pettingzoo():
-    code = "import sys, chase_escape.game; print('pettingzoo' in sys.modules, 'gymnasium' in sys.modules)"
+    code = "import sys, chase_escape.envs.game; print('pettingzoo' in sys.modules, 'gymnasium' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert out.strip() == "False False"
 
@@ -182,7 +184,7 @@ def test_the_trainers_install_as_chase_escape_baselines_not_baselines():
 
 @pytest.mark.parametrize("algo", ["cmaes-adversarial", "matd3", "sb3-ppo"])
 def test_every_trainer_config_sets_the_env_fields_alike(algo):
-    from chase_escape.pettingzoo_env import ChaseEscapeEnv
+    from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
     from chase_escape.robots import AgileConfig
     from chase_escape_baselines.algorithms import default_config
 
@@ -220,3 +222,28 @@ def test_the_env_package_imports_no_trainer_code():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+#: the env package's layers, lowest first: a module imports only its own layer and those below
+LAYERS = ("core", "robots", "envs", "policies", "runtime", "single_agent")
+
+
+def test_each_layer_imports_only_the_layers_below_it():
+    files = list((ROOT / "chase_escape").rglob("*.py"))
+    modules = {_module_name(p) for p in files}
+
+    def layer(module: str) -> int | None:
+        parts = module.split(".")
+        return LAYERS.index(parts[1]) if len(parts) > 1 and parts[1] in LAYERS else None
+
+    upward = []
+    for path in files:
+        own = layer(_module_name(path))
+        if own is None:  # the package's face (chase_escape/__init__.py) may name every layer
+            continue
+        for target in _imports(path, modules):
+            theirs = layer(target)
+            if theirs is not None and theirs > own:
+                upward.append(f"{_module_name(path)} -> {target}")
+    assert {layer(m) for m in modules} >= set(range(len(LAYERS)))  # every layer has modules
+    assert not upward, "imports that run up a layer: " + "; ".join(upward)

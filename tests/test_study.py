@@ -63,7 +63,7 @@ def test_the_aggregate_is_rebuilt_from_the_evaluation_files_alone(tmp_path):
 
 @pytest.mark.slow
 def test_a_best_response_escapes_scripted_pursuit_more_often_than_random_and_static():
-    from chase_escape.executors import make_executor
+    from chase_escape.runtime.executors import make_executor
 
     """On the agile chaser, which tips over in hard turns: pursuit catches still and random targets
     (measured: 0 % and 15 % escape), a trained best response makes it fall (measured: 100 %)."""

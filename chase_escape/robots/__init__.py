@@ -9,14 +9,14 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Union
 
-from .agile import Agile, AgileConfig
-from .dotbot import DotBot, DotBotConfig, unicycle_step
-from .laikago import Laikago, LaikagoConfig
-from .unicycle import Unicycle, UnicycleConfig
+from chase_escape.robots.agile import Agile, AgileConfig
+from chase_escape.robots.dotbot import DotBot, DotBotConfig, unicycle_step
+from chase_escape.robots.laikago import Laikago, LaikagoConfig
+from chase_escape.robots.unicycle import Unicycle, UnicycleConfig
 
 ChaserConfig = Union[LaikagoConfig, UnicycleConfig, AgileConfig]
 CHASERS: dict[str, type] = {"laikago": LaikagoConfig, "unicycle": UnicycleConfig, "agile": AgileConfig}
-#: the chasers without physics: the batched game (chase_escape.batched) steps them as arrays
+#: the chasers without physics: the batched game (chase_escape.envs.batched) steps them as arrays
 KINEMATIC_CHASERS = (UnicycleConfig, AgileConfig)
 
 

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..world import World
-from .dotbot import unicycle_step
-from .unicycle import Unicycle
+from chase_escape.robots.dotbot import unicycle_step
+from chase_escape.robots.unicycle import Unicycle
+from chase_escape.robots.world import World
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..geometry import Pose2D, wrap_angle
+from chase_escape.core.geometry import Pose2D, wrap_angle
 
 
 @dataclass(frozen=True)

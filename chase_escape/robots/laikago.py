@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
-from ..geometry import Pose2D, up_z_from_quaternion, world_to_body, yaw_from_quaternion
-from ..world import World
+from chase_escape.core.geometry import Pose2D, up_z_from_quaternion, world_to_body, yaw_from_quaternion
+from chase_escape.robots.world import World
 
 URDF = "laikago/laikago_toes_zup.urdf"
 MOTOR_JOINTS = (0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14)

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from ..geometry import Pose2D, world_to_body
-from ..world import World
-from .dotbot import unicycle_step
+from chase_escape.core.geometry import Pose2D, world_to_body
+from chase_escape.robots.dotbot import unicycle_step
+from chase_escape.robots.world import World
 
 
 @dataclass(frozen=True)

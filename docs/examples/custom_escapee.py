@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 import chase_escape
-from chase_escape.executors import ProcessExecutor
+from chase_escape.runtime.executors import ProcessExecutor
 
 
 @chase_escape.register_escapee("juke")
@@ -26,7 +26,7 @@ class Juke:
             return 0.0, 0.0
         # turn to put the chaser at +-90 deg, then run
         bearing = math.atan2(y, x)
-        turn = chase_escape.geometry.wrap_angle(bearing - self.side * math.pi / 2 + math.pi)
+        turn = chase_escape.core.geometry.wrap_angle(bearing - self.side * math.pi / 2 + math.pi)
         return 2.0, max(-2.0, min(2.0, 4.0 * turn))
 
 

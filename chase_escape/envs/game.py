@@ -6,7 +6,7 @@ scenario's placement plan, and applies the paper's rules (Sec. III): a catch whe
 ``sine`` test), a fall (ending the episode in ``"chase"`` mode), an escape beyond the scenario's
 ``escape_distance``, the time limit, and a physics blow-up. Each step returns a :class:`GameStep`
 with the distance, the outcome flags, the end reason and the reward terms of Eq. 1 and of "Learn
-to Escape" by name. :class:`chase_escape.pettingzoo_env.ChaseEscapeEnv` is the thin PettingZoo adapter over it
+to Escape" by name. :class:`chase_escape.envs.pettingzoo_env.ChaseEscapeEnv` is the thin PettingZoo adapter over it
 (dicts, spaces, input validation), as PettingZoo's ``multiwalker.py`` is over
 ``multiwalker_base.py``.
 
@@ -20,12 +20,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .geometry import Pose2D, wrap_angle
-from .keywords import MODES
-from .rewards import chaser_reward, check_progress_discount, escapee_reward
-from .robots import DotBot, DotBotConfig
-from .scenarios import ScenarioConfig
-from .world import SIM_TIMESTEP, SPHERE, World
+from chase_escape.core.geometry import Pose2D, wrap_angle
+from chase_escape.core.keywords import MODES
+from chase_escape.core.rewards import chaser_reward, check_progress_discount, escapee_reward
+from chase_escape.core.scenarios import ScenarioConfig
+from chase_escape.robots import DotBot, DotBotConfig
+from chase_escape.robots.world import SIM_TIMESTEP, SPHERE, World
 
 #: Why an episode ended (``GameStep.end_reason``); ``None`` while it goes on.
 END_REASONS = ("chaser fell", "escapee caught", "escapee escaped", "time limit", "physics error")
@@ -91,16 +91,16 @@ class ChaseEscapeGame:
 
     Args:
         chaser: a chaser robot config (``LaikagoConfig`` / ``UnicycleConfig``), built in a new world.
-        scenario: a scenario config (:mod:`chase_escape.scenarios`).
+        scenario: a scenario config (:mod:`chase_escape.core.scenarios`).
         mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
         max_steps: episode length in game steps.
         d_min, catch_bonus, pose_weight, fall_penalty, fall_time_penalty: as
-            :class:`chase_escape.pettingzoo_env.ChaseEscapeEnv`.
+            :class:`chase_escape.envs.pettingzoo_env.ChaseEscapeEnv`.
         action_repeat: 0.002-s simulation steps per game step.
         escapee: the dot-bot's numbers.
         gui: open PyBullet's GUI instead of a headless client.
         num_solver_iterations: PyBullet solver iterations.
-        progress_discount: as :class:`chase_escape.pettingzoo_env.ChaseEscapeEnv`.
+        progress_discount: as :class:`chase_escape.envs.pettingzoo_env.ChaseEscapeEnv`.
         visuals: load the robot's visual meshes (needed only to render).
     """
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .records import CHASER, ESCAPEE
+from chase_escape.core.records import CHASER, ESCAPEE
 
 
 def pursuit_action(chaser_obs: np.ndarray, gain: float = 2.0) -> np.ndarray:

@@ -7,7 +7,7 @@ forms keep working, adapted once here:
 
 - a chaser may be a plain callable ``obs -> action`` (wrapped in :class:`FunctionPolicy`);
 - an escapee may speak in twists (``action_units = "twist"``, the default for escapees, see
-  :mod:`chase_escape.escapees`): ``(v, omega)`` is converted to the normalised action with the
+  :mod:`chase_escape.policies.escapees`): ``(v, omega)`` is converted to the normalised action with the
   *env's* dot-bot limits, once, by :class:`Actor`.
 
 **Names.** ``make_chaser`` resolves ``"stand"``, ``"pursuit"``, ``"mlp:<path>"`` and names
@@ -30,11 +30,11 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import scripted
-from .escapees import ESCAPEE_TIMEOUT, TRUSTED_ESCAPEES, NamedEscapee, action_units, make_escapee
-from .policies import load_policy
-from .registry import Registry
-from .robots import DotBotConfig
+from chase_escape.core.registry import Registry
+from chase_escape.policies import scripted
+from chase_escape.policies.escapees import ESCAPEE_TIMEOUT, TRUSTED_ESCAPEES, NamedEscapee, action_units, make_escapee
+from chase_escape.policies.gaits import load_policy
+from chase_escape.robots import DotBotConfig
 
 
 @runtime_checkable
@@ -71,7 +71,7 @@ class FunctionPolicy:
 
 
 class PursuitChaser(FunctionPolicy):
-    """Unicycle / agile pure pursuit (:func:`chase_escape.scripted.pursuit_action`)."""
+    """Unicycle / agile pure pursuit (:func:`chase_escape.policies.scripted.pursuit_action`)."""
 
     def __init__(self) -> None:
         super().__init__(scripted.pursuit_action, "pursuit")

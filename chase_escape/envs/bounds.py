@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from .robots import AgileConfig, DotBotConfig, LaikagoConfig, UnicycleConfig
-from .robots.laikago import LOWER_LIMITS, UPPER_LIMITS
-from .scenarios import Cone, ScenarioConfig, Sine, Zigzag
+from chase_escape.core.scenarios import Cone, ScenarioConfig, Sine, Zigzag
+from chase_escape.robots import AgileConfig, DotBotConfig, LaikagoConfig, UnicycleConfig
+from chase_escape.robots.laikago import LOWER_LIMITS, UPPER_LIMITS
 
 JOINT_LIMIT_MARGIN = 0.25  # rad
 URDF_JOINT_VELOCITY = 100.0  # rad/s, laikago_toes_zup.urdf <limit velocity="100">

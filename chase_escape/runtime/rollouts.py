@@ -6,7 +6,7 @@ Table II metrics. The symmetry term of Eq. 1 is applied here, where the chaser p
 ``r_chaser -= w3 ||q(pi(s)) - q(Psi_a(pi(Psi_s(s))))||``, with ``q(.)`` the commanded joint angles
 (the same space as the pose term), querying the chaser policy twice per step.
 
-Policies (``chaser=`` / ``escapee=``) follow the one contract of :mod:`chase_escape.actors`
+Policies (``chaser=`` / ``escapee=``) follow the one contract of :mod:`chase_escape.policies.actors`
 (``reset(rng)``, ``act(obs, info)`` -> the normalised action): an ``MLPPolicy``, any object with
 those two methods, a registered name or ``"mlp:<path>"``; a chaser may also be a callable
 ``obs -> action``, an escapee a twist-speaking policy (``act`` returning ``(v, omega)``), or
@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from .actors import Actor, escapee_name
-from .pettingzoo_env import ChaseEscapeEnv
-from .records import CHASER, ESCAPEE, ESCAPEE_TIMEOUT, Episode, EpisodeSpec, Transition
-from .world import SIM_TIMESTEP
+from chase_escape.core.records import CHASER, ESCAPEE, ESCAPEE_TIMEOUT, Episode, EpisodeSpec, Transition
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.policies.actors import Actor, escapee_name
+from chase_escape.robots.world import SIM_TIMESTEP
 
 __all__ = ["ESCAPEE_TIMEOUT", "Actor", "EpisodeSpec", "escapee_name", "escapee_rng", "play", "rollout",
            "symmetry_penalty"]  # fmt: skip
@@ -125,7 +125,7 @@ def rollout(
 ) -> Episode:
     """Run one episode and summarise it; ``on_step`` sees every transition, ``record`` keeps poses,
     ``obs_stats`` sums the chaser's observations (for ARS-style normalisation), ``escapee_timeout``
-    bounds each ``act`` of a user's escapee (see :class:`chase_escape.actors.Actor`). ``chaser``
+    bounds each ``act`` of a user's escapee (see :class:`chase_escape.policies.actors.Actor`). ``chaser``
     may be an :class:`EpisodeSpec`: ``rollout(env, EpisodeSpec(policy, "flee", seed=3))``."""
     if isinstance(chaser, EpisodeSpec):
         spec = _only_spec(chaser, escapee, seed, options, symmetry_weight)

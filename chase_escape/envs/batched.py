@@ -1,6 +1,6 @@
 """The kinematic game batched: N unicycle- or agile-chaser episodes stepped as arrays (VMAS style).
 
-:class:`BatchedGame` holds N episodes of the game of :mod:`chase_escape.game` for the kinematic
+:class:`BatchedGame` holds N episodes of the game of :mod:`chase_escape.envs.game` for the kinematic
 chasers (the unicycle, and the agile chaser with its acceleration bounds and tip-over rule),
 every scenario included (``learned`` with the escapee acting, ``sine`` with its
 scripted target), and steps them together: chaser and dot-bot kinematics, observations, catches,
@@ -15,7 +15,7 @@ scalar ``math`` functions the single env uses, and batched matrix products sum i
 than one matrix-vector product. So returns agree to about 1e-12, not bit for bit; catches,
 outcomes and lengths agree exactly (tested on every scenario in ``tests/test_batched.py``).
 
-:func:`chase_escape.batched_rollout.rollout_batch` runs whole episodes with batched policies; the
+:func:`chase_escape.runtime.batched_rollout.rollout_batch` runs whole episodes with batched policies; the
 executors use it for every task on a kinematic chaser. :class:`BatchedParallelEnv` is the
 PettingZoo-style API over the batch (dicts of arrays, one row per episode); see ``docs/batched.md``.
 """
@@ -29,14 +29,14 @@ from typing import Any
 
 import numpy as np
 
-from .bounds import observation_bounds
-from .geometry import Pose2D
-from .keywords import check_game_keywords
-from .records import CHASER, ESCAPEE
-from .rewards import check_progress_discount
-from .robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
-from .scenarios import Sine, scenario_config
-from .world import SIM_TIMESTEP
+from chase_escape.core.geometry import Pose2D
+from chase_escape.core.keywords import check_game_keywords
+from chase_escape.core.records import CHASER, ESCAPEE
+from chase_escape.core.rewards import check_progress_discount
+from chase_escape.core.scenarios import Sine, scenario_config
+from chase_escape.envs.bounds import observation_bounds
+from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
+from chase_escape.robots.world import SIM_TIMESTEP
 
 TWO_PI = 2.0 * math.pi
 
@@ -56,7 +56,7 @@ def is_batchable(env_kwargs: dict[str, Any]) -> bool:
 
 
 class BatchedGame:
-    """N episodes of the kinematic game; keywords as :class:`chase_escape.pettingzoo_env.ChaseEscapeEnv`.
+    """N episodes of the kinematic game; keywords as :class:`chase_escape.envs.pettingzoo_env.ChaseEscapeEnv`.
 
     ``reset(seeds, d_mins=None)`` starts N episodes; ``step(chaser_actions, escapee_actions)``
     takes ``(N, 2)`` arrays in ``[-1, 1]`` and advances every episode still running
@@ -203,7 +203,7 @@ class BatchedGame:
             caught &= act
         gain = self.d_prev - d
         progress = np.exp(-np.abs(heading_error)) * gain
-        if self.progress_discount == "gains":  # a loss counts in full (chase_escape.rewards)
+        if self.progress_discount == "gains":  # a loss counts in full (chase_escape.core.rewards)
             progress = np.where(gain < 0, gain, progress)
         catch = np.where(caught, self.catch_bonus, 0.0)
         pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
@@ -349,7 +349,7 @@ class BatchedParallelEnv:
     episode. Row ``i`` is the single env's episode with seed ``seed_i``. An episode that has ended
     stays ended (its rewards are 0, its flags stay set, ``infos[agent]["active"]`` is False) until
     the next ``reset``; ``step`` after every episode has ended is an error. Keywords as
-    :class:`chase_escape.pettingzoo_env.ChaseEscapeEnv`, kinematic chasers only.
+    :class:`chase_escape.envs.pettingzoo_env.ChaseEscapeEnv`, kinematic chasers only.
     """
 
     metadata = {"name": "chase_escape_batched_v0"}
@@ -363,7 +363,7 @@ class BatchedParallelEnv:
         self.game = BatchedGame(**env_kwargs)
         self.possible_agents = [CHASER, ESCAPEE]
         self.agents: list[str] = []
-        g = self.game  # the single env's boxes (chase_escape.bounds), and its clip to them
+        g = self.game  # the single env's boxes (chase_escape.envs.bounds), and its clip to them
         bounds = observation_bounds(g.chaser_config, g.scenario, g.max_steps, g.dt, g.default_d_min, g.escapee_config)
         self._obs_bounds = {CHASER: bounds["chaser"], ESCAPEE: bounds["escapee"]}
         self._obs_spaces = {a: spaces.Box(low, high, dtype=np.float32) for a, (low, high) in self._obs_bounds.items()}

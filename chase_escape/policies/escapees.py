@@ -1,6 +1,6 @@
 """Escapee policies and the registry that names them.
 
-An escapee policy follows the package's one policy contract (:mod:`chase_escape.actors`):
+An escapee policy follows the package's one policy contract (:mod:`chase_escape.policies.actors`):
 ``reset(rng)`` and ``act(observation, info)``. It may speak in either of two units, declared by
 its ``action_units`` attribute:
 
@@ -33,11 +33,11 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from .geometry import wrap_angle
-from .policies import MLPPolicy
-from .records import ESCAPEE_TIMEOUT  # noqa: F401 - re-exported: its home before EpisodeSpec
-from .registry import Registry
-from .robots import DotBotConfig
+from chase_escape.core.geometry import wrap_angle
+from chase_escape.core.records import ESCAPEE_TIMEOUT  # noqa: F401 - re-exported: its home before EpisodeSpec
+from chase_escape.core.registry import Registry
+from chase_escape.policies.mlp import MLPPolicy
+from chase_escape.robots import DotBotConfig
 
 ENTRY_POINT_GROUP = "chase_escape.escapees"
 

@@ -1,7 +1,7 @@
 """Agent names and episode records: plain data every module can import without loading a simulator.
 
 :class:`EpisodeSpec` is one episode to play, whatever plays it (``rollout``, ``play``, an
-executor's :class:`~chase_escape.executors.EpisodeTask`, ``evaluate``'s tasks);
+executor's :class:`~chase_escape.runtime.executors.EpisodeTask`, ``evaluate``'s tasks);
 :class:`Transition` is one env step as a learner sees it (what ``rollout.play`` yields);
 :class:`Episode` is one whole episode summarised (what ``rollout.rollout`` returns, and the unit
 the executors ship between processes and ``metrics.summarize`` aggregates).
@@ -23,7 +23,7 @@ ESCAPEE_TIMEOUT = 10.0
 
 @dataclass(frozen=True)
 class EpisodeSpec:
-    """One episode: the two policies (any spec :mod:`chase_escape.actors` resolves), the env seed,
+    """One episode: the two policies (any spec :mod:`chase_escape.policies.actors` resolves), the env seed,
     ``reset`` options, the symmetry weight w3 of Eq. 1 and the time limit of one escapee ``act``."""
 
     chaser: Any

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from .actors import make_chaser
-from .escapees import NamedEscapee, make_escapee
-from .executors import EpisodeTask, SerialExecutor
-from .metrics import format_summary, summarize
-from .records import ESCAPEE_TIMEOUT, Episode, EpisodeSpec
+from chase_escape.core.metrics import format_summary, summarize
+from chase_escape.core.records import ESCAPEE_TIMEOUT, Episode, EpisodeSpec
+from chase_escape.policies.actors import make_chaser
+from chase_escape.policies.escapees import NamedEscapee, make_escapee
+from chase_escape.runtime.executors import EpisodeTask, SerialExecutor
 
 
 def resolve_escapee(spec: Any) -> NamedEscapee:
@@ -81,17 +81,17 @@ def evaluate(
     escapee_timeout: float | None = ESCAPEE_TIMEOUT,
     batched: bool = True,
 ) -> Evaluation:
-    """Run ``episodes`` episodes and aggregate them (see :func:`chase_escape.metrics.summarize`).
+    """Run ``episodes`` episodes and aggregate them (see :func:`chase_escape.core.metrics.summarize`).
 
     Args:
         env_kwargs: keywords of :class:`chase_escape.ChaseEscapeEnv` (e.g. ``{"chaser": "unicycle",
             "scenario": "learned"}``).
         chaser: the chaser policy (an ``MLPPolicy``, ``"mlp:<path>"``, a callable, ``"pursuit"``...).
         escapee: one escapee (name, ``"mlp:<path>"``, policy object) or a list to draw from.
-        executor: an executor from :mod:`chase_escape.executors`; serial if omitted.
+        executor: an executor from :mod:`chase_escape.runtime.executors`; serial if omitted.
         escapee_timeout: seconds one ``act`` of a user's escapee may take (``None``: no limit).
         batched: kinematic chasers step all of a worker's episodes as one array batch
-            (:mod:`chase_escape.batched`); ``False`` runs the single env episode by episode.
+            (:mod:`chase_escape.envs.batched`); ``False`` runs the single env episode by episode.
     """
     tasks = evaluation_tasks(env_kwargs, chaser, escapee, episodes, seed, options, symmetry_weight, escapee_timeout,
                              batched)  # fmt: skip

@@ -34,7 +34,7 @@ from typing import Any, ClassVar, Protocol, Union
 
 import numpy as np
 
-from .geometry import Pose2D, local_to_planar, wrap_angle
+from chase_escape.core.geometry import Pose2D, local_to_planar, wrap_angle
 
 
 class Plan(Protocol):

@@ -1,14 +1,14 @@
 """Whole episodes of the batched kinematic game, with every episode's own policies.
 
-:func:`rollout_batch` is :func:`chase_escape.rollouts.rollout` for N (chaser, escapee, seed) at once
-over one :class:`chase_escape.batched.BatchedGame`: ``MLPPolicy`` chasers and learned escapees are
+:func:`rollout_batch` is :func:`chase_escape.runtime.rollouts.rollout` for N (chaser, escapee, seed) at once
+over one :class:`chase_escape.envs.batched.BatchedGame`: ``MLPPolicy`` chasers and learned escapees are
 evaluated as one batched forward (a weight set per distinct policy, stacked and broadcast over
 the rows that play it; numpy's batched matrix product gives each row the single policy's bits,
 whatever else shares the batch), the scripted ``pursuit`` chaser and still escapees as array
 expressions, and any other policy (a
 user's callable, ``flee``, ``random``...) is called episode by episode with the single env's
 arguments. The executors call it for every chunk of tasks on a kinematic chaser
-(:attr:`chase_escape.executors.EpisodeTask.batched`).
+(:attr:`chase_escape.runtime.executors.EpisodeTask.batched`).
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from .batched import BatchedGame, _check_batch_actions
-from .escapees import ESCAPEE_TIMEOUT
-from .policies import squash
-from .records import CHASER, ESCAPEE, Episode
+from chase_escape.core.records import CHASER, ESCAPEE, Episode
+from chase_escape.envs.batched import BatchedGame, _check_batch_actions
+from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
+from chase_escape.policies.mlp import squash
 
 #: Distinct MLP weight sets (chasers' and escapees' together) per batch. Every step reads each set
 #: once, so a batch trades the per-step game overhead (shared by more episodes in a bigger batch)
@@ -103,7 +103,7 @@ class _StackedMLP:
 
 
 def _mlp_key(policy: Any) -> tuple | None:
-    from .policies import MLPPolicy
+    from chase_escape.policies.mlp import MLPPolicy
 
     if type(policy) is not MLPPolicy:
         return None
@@ -183,7 +183,7 @@ def rollout_batch(
 def _weights_key(spec: Any) -> tuple | None:
     """What identifies an MLP's weights (equal weights in separate objects count once); ``None``
     for anything that is not a batched MLP."""
-    from .escapees import MLPEscapee, NamedEscapee
+    from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
 
     policy = spec.policy if isinstance(spec, NamedEscapee) else spec
     policy = policy.policy if isinstance(policy, MLPEscapee) else policy
@@ -215,10 +215,10 @@ def _batches(chasers: Sequence[Any], escapees: Sequence[Any], max_batch: int | N
 
 
 def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
-    from .actors import Actor, PursuitChaser, escapee_name
-    from .escapees import MLPEscapee, NamedEscapee, StaticEscapee
-    from .pettingzoo_env import _check_action
-    from .rollouts import escapee_rng
+    from chase_escape.envs.pettingzoo_env import _check_action
+    from chase_escape.policies.actors import Actor, PursuitChaser, escapee_name
+    from chase_escape.policies.escapees import MLPEscapee, NamedEscapee, StaticEscapee
+    from chase_escape.runtime.rollouts import escapee_rng
 
     n = len(seeds)
     if not (len(chasers) == len(escapees) == n):

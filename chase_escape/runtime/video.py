@@ -1,4 +1,4 @@
-"""Videos of episodes: frames from :mod:`chase_escape.render`, written with imageio.
+"""Videos of episodes: frames from :mod:`chase_escape.envs.render`, written with imageio.
 
 Kept apart from the renderer so that drawing a frame needs no rollout loop (and the rollout loop
 no renderer): ``env -> render`` and ``video -> rollout -> env`` form no cycle.
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .rollouts import play
+from chase_escape.runtime.rollouts import play
 
 
 def save_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 25) -> Path:

@@ -37,15 +37,15 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from . import render as _render
-from .bounds import observation_bounds, state_bounds
-from .game import ChaseEscapeGame, GameStep
-from .keywords import check_d_min, check_game_keywords
-from .records import CHASER, ESCAPEE
-from .rewards import CHASER_TERMS, ESCAPEE_TERMS
-from .robots import DotBotConfig, chaser_config
-from .robots.laikago import LaikagoConfig
-from .scenarios import scenario_config
+from chase_escape.core.keywords import check_d_min, check_game_keywords
+from chase_escape.core.records import CHASER, ESCAPEE
+from chase_escape.core.rewards import CHASER_TERMS, ESCAPEE_TERMS
+from chase_escape.core.scenarios import scenario_config
+from chase_escape.envs import render as _render
+from chase_escape.envs.bounds import observation_bounds, state_bounds
+from chase_escape.envs.game import ChaseEscapeGame, GameStep
+from chase_escape.robots import DotBotConfig, chaser_config
+from chase_escape.robots.laikago import LaikagoConfig
 
 
 class ChaseEscapeEnv(ParallelEnv):
@@ -55,7 +55,7 @@ class ChaseEscapeEnv(ParallelEnv):
         chaser: ``"laikago"``, ``"unicycle"``, ``"agile"`` or a ``LaikagoConfig`` / ``UnicycleConfig`` /
             ``AgileConfig``.
         scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"zigzag"``, ``"sine"``,
-            ``"learned"`` or a scenario config (see :mod:`chase_escape.scenarios`).
+            ``"learned"`` or a scenario config (see :mod:`chase_escape.core.scenarios`).
         mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
         max_steps: episode length in **env steps**; ``None`` takes the scenario's (2000, sine 10000).
             One env step is ``0.002 * action_repeat`` s, so the paper's 2000-step "4 s" episode is
@@ -138,7 +138,7 @@ class ChaseEscapeEnv(ParallelEnv):
 
         self.possible_agents = [CHASER, ESCAPEE]
         self.agents: list[str] = []
-        # finite boxes from the physics and the game's limits (chase_escape.bounds); what the env
+        # finite boxes from the physics and the game's limits (chase_escape.envs.bounds); what the env
         # returns is clipped to them, which never changes a kinematic chaser's values
         limits = (self.chaser_config, self.scenario, self.max_steps, self.dt, self.default_d_min, self.escapee.config)
         bounds = observation_bounds(*limits)

@@ -20,13 +20,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .actors import Actor
-from .batched import BatchedGame, _check_batch_actions
-from .bounds import observation_bounds
-from .escapees import ESCAPEE_TIMEOUT, MLPEscapee
-from .evaluation import resolve_escapee
-from .records import CHASER, ESCAPEE
-from .rollouts import escapee_rng
+from chase_escape.core.records import CHASER, ESCAPEE
+from chase_escape.envs.batched import BatchedGame, _check_batch_actions
+from chase_escape.envs.bounds import observation_bounds
+from chase_escape.policies.actors import Actor
+from chase_escape.policies.escapees import ESCAPEE_TIMEOUT, MLPEscapee
+from chase_escape.runtime.evaluation import resolve_escapee
+from chase_escape.runtime.rollouts import escapee_rng
 
 
 class ChaserVectorEnv(gym.vector.VectorEnv):
@@ -65,7 +65,7 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
         self._actors = [[Actor("escapee", copy.deepcopy(s), limits, escapee_timeout) for s in self._specs]
                         for _ in range(self.num_envs)]  # fmt: skip
         self._learned = {k: s.policy for k, s in enumerate(self._specs) if isinstance(s.policy, MLPEscapee)}
-        g = self.game  # ChaserEnv's box (chase_escape.bounds), and its clip to it
+        g = self.game  # ChaserEnv's box (chase_escape.envs.bounds), and its clip to it
         self._low, self._high = observation_bounds(g.chaser_config, g.scenario, g.max_steps, g.dt, g.default_d_min,
                                                    g.escapee_config)["chaser"]  # fmt: skip
         self.single_observation_space = gym.spaces.Box(self._low, self._high, dtype=np.float32)

@@ -5,7 +5,7 @@ escapees one is drawn per episode (an ensemble, as in Algorithm 1's LearnToChase
 ``EscapeeEnv(chaser=...)``: the escapee alone against a fixed chaser policy, in ``escape`` mode,
 optionally with ``d_min`` drawn per episode (as in LearnToEscape: ``(0.5, 1.0]``).
 The reward is the agent's env reward (for the chaser: Eq. 1 without the symmetry term, which needs
-the learner's own policy; see :mod:`chase_escape.rollouts`).
+the learner's own policy; see :mod:`chase_escape.runtime.rollouts`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .actors import Actor
-from .evaluation import resolve_escapee
-from .pettingzoo_env import ChaseEscapeEnv
-from .records import CHASER, ESCAPEE
-from .rollouts import ESCAPEE_TIMEOUT, escapee_rng
+from chase_escape.core.records import CHASER, ESCAPEE
+from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
+from chase_escape.policies.actors import Actor
+from chase_escape.runtime.evaluation import resolve_escapee
+from chase_escape.runtime.rollouts import ESCAPEE_TIMEOUT, escapee_rng
 
 
 class ChaserEnv(gym.Env):

@@ -9,7 +9,7 @@ import numbers
 from typing import Any, NamedTuple
 
 MODES = ("chase", "escape")
-#: how episodes are run (:func:`chase_escape.executors.make_executor`); the CLI and trainer configs read it
+#: how episodes are run (:func:`chase_escape.runtime.executors.make_executor`); the CLI and trainer configs read it
 EXECUTORS = ("serial", "pool", "ray")
 
 

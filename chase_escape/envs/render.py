@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 import pybullet as p
 
-from .geometry import Pose2D
+from chase_escape.core.geometry import Pose2D
 
 CHASER_TRAIL = (40, 90, 230)  # blue, as in the paper's Fig. 1
 ESCAPEE_TRAIL = (220, 30, 30)  # red

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .records import CHASER, ESCAPEE, Episode
+from chase_escape.core.records import CHASER, ESCAPEE, Episode
 
 
 def summarize(episodes: Sequence[Episode]) -> dict[str, Any]:

@@ -1,0 +1,3 @@
+"""The game's pure parts: geometry, keyword checks, rewards, scenarios, records, metrics,
+registries, atomic files. No simulator, no PettingZoo.
+"""
