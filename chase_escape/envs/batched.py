@@ -36,6 +36,7 @@ from chase_escape.core.rewards import check_progress_discount
 from chase_escape.core.scenarios import Sine, scenario_config
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
+from chase_escape.robots.unicycle import commanded_twist
 from chase_escape.robots.world import SIM_TIMESTEP
 
 TWO_PI = 2.0 * math.pi
@@ -160,7 +161,7 @@ class BatchedGame:
         act = self.active.copy()  # the episodes this step advances (self.active changes below)
         everyone = bool(act.all())  # the common case: no np.where needed to freeze finished rows
         c = self.chaser_config
-        v_cmd, omega_cmd = c.max_speed * 0.5 * (a[:, 0] + 1.0), c.max_turn_rate * a[:, 1]
+        v_cmd, omega_cmd = commanded_twist(c, a)
         if not everyone:
             v_cmd, omega_cmd = np.where(act, v_cmd, self.v), np.where(act, omega_cmd, self.omega)
         v, omega, fallen = (self.v, self.omega, self.fallen) if self.agile else (v_cmd, omega_cmd, self.fallen)

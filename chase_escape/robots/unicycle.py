@@ -38,6 +38,14 @@ class UnicycleConfig:
         return Unicycle(world, self)
 
 
+def commanded_twist(config: UnicycleConfig, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The twist ``(v, omega)`` that normalised action(s) ``(..., 2)`` command: ``v = max_speed (a0 + 1) / 2``
+    (forward only), ``omega = max_turn_rate a1``; the one command map of the single env, the batched
+    game and the symmetry term."""
+    a = np.asarray(action)
+    return config.max_speed * 0.5 * (a[..., 0] + 1.0), config.max_turn_rate * a[..., 1]
+
+
 class Unicycle:
     """Observation 5-D: commanded speed v (m/s), turn rate omega (rad/s), target in its frame (3)."""
 
@@ -58,8 +66,7 @@ class Unicycle:
 
     def desired_angles(self, action: np.ndarray) -> np.ndarray:
         """The commanded twist ``(v, omega)`` for a normalised action (the 'angles' of this robot)."""
-        c = self.config
-        return np.array([c.max_speed * 0.5 * (action[0] + 1.0), c.max_turn_rate * action[1]])
+        return np.array(commanded_twist(self.config, action))
 
     def sim_step(self, command: np.ndarray, dt: float) -> None:
         """Advance the kinematics by ``dt`` under the twist ``command = (v, omega)``."""

@@ -23,6 +23,9 @@ from chase_escape.core.records import CHASER, ESCAPEE, Episode
 from chase_escape.envs.batched import BatchedGame, _check_batch_actions
 from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
 from chase_escape.policies.mlp import squash
+from chase_escape.robots import AgileConfig
+from chase_escape.robots.agile import Agile
+from chase_escape.robots.unicycle import Unicycle, commanded_twist
 
 #: Distinct MLP weight sets (chasers' and escapees' together) per batch. Every step reads each set
 #: once, so a batch trades the per-step game overhead (shared by more episodes in a bigger batch)
@@ -279,7 +282,8 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
     first_catch = np.full(n, -1)
     obs_sum = np.zeros((n, 5)) if obs_stats else None
     obs_sq = np.zeros((n, 5)) if obs_stats else None
-    kinematic = game.chaser_config  # unicycle or agile: the same command map
+    kinematic = game.chaser_config  # unicycle or agile: the same command map and mirror maps
+    robot = Agile if isinstance(kinematic, AgileConfig) else Unicycle
     # batched MLPs and built-ins give finite actions in [-1, 1]: the env's action check only matters
     # (and only runs) when some policy is called one episode at a time
     check_c, check_e = bool(chaser_policy.fallback), bool(escapee_policy.fallback)
@@ -297,15 +301,11 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
             a_c = _check_batch_actions(CHASER, a_c, active, n, 2)
         if check_e:
             a_e = _check_batch_actions(ESCAPEE, a_e, active, n, 2)
-        if symmetry_weight:
-            mirrored_obs = o_c.copy()
-            mirrored_obs[:, 1] = -mirrored_obs[:, 1]
-            mirrored_obs[:, 3] = -mirrored_obs[:, 3]
-            m = chaser_policy(mirrored_obs, active, 2)
-            m[:, 1] = -m[:, 1]
+        if symmetry_weight:  # the single env's symmetry_penalty on arrays, with the robot's mirror maps
+            m = robot.mirror_action(chaser_policy(robot.mirror_observation(o_c), active, 2))
             m = np.minimum(np.maximum(m, -1.0), 1.0)
-            d0 = kinematic.max_speed * 0.5 * (a_c[:, 0] + 1.0) - kinematic.max_speed * 0.5 * (m[:, 0] + 1.0)
-            d1 = kinematic.max_turn_rate * a_c[:, 1] - kinematic.max_turn_rate * m[:, 1]
+            (v0, w0), (v1, w1) = commanded_twist(kinematic, a_c), commanded_twist(kinematic, m)
+            d0, d1 = v0 - v1, w0 - w1
             sym = np.sqrt(d0 * d0 + d1 * d1)
         rewards = game.step(a_c, a_e)
         r_c = rewards[CHASER] - symmetry_weight * sym if symmetry_weight else rewards[CHASER]
