@@ -165,6 +165,47 @@ def run_study(out: str | Path, robot: str = "agile", seeds: list[int] = (0, 1, 2
     return aggregate(out)
 
 
+#: what a run folder holds that a commit leaves out: the resume state (a row is exported once it has
+#: finished, and a finished row never reads it again), TensorBoard logs, the one-process lock
+EXPORT_SKIP = ("checkpoint.npz", "replay_buffer.npz", "tb", ".lock")
+
+
+def export(out: str | Path, dest: str | Path, command: str, machine: str) -> list[dict[str, Any]]:
+    """Copy the study's finished rows, evaluations and aggregate from ``out`` into ``dest`` (for a
+    commit; copying ``dest`` back to ``out`` and rerunning the study command resumes it), and
+    return a manifest entry for every policy copied (``docs/results/manifest.json``)."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    entries = []
+    for folder in sorted(out.glob("seed*")):
+        status = json.loads((folder / "reproduce.json").read_text())
+        target = dest / folder.name
+        target.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
+        for row, run in status["runs"].items():
+            if not run.get("finished"):
+                continue
+            shutil.rmtree(target / row, ignore_errors=True)
+            shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*EXPORT_SKIP))
+            for npz in sorted((target / row).rglob("*.npz")):
+                role = "escapee" if npz.parent.name in ("ensemble", "heldout") or "escapee" in npz.name else "chaser"
+                robot = "dotbot" if role == "escapee" else status["robot"]
+                entries.append({"name": f"claim study, seed {status['seed']}, {row}: {npz.relative_to(target / row)}",
+                                "path": str(npz), "role": role, "robot": robot,
+                                "trainer": run["algo"], "preset": f"{status['robot']} + study.STUDY_OVERRIDES",
+                                "command": command, "env_steps": run["env_steps"], "wall_clock_s": run["wall_clock_s"],
+                                "machine": machine})  # fmt: skip
+    for name in ("evaluations",):
+        if (out / name).is_dir():
+            shutil.rmtree(dest / name, ignore_errors=True)
+            shutil.copytree(out / name, dest / name)
+    for name in ("aggregate.json", "aggregate.md", "aggregate.png"):
+        if (out / name).exists():
+            shutil.copy2(out / name, dest / name)
+    return entries
+
+
 def aggregate(out: str | Path, reps: int = statistics.REPS) -> str:
     """``aggregate.json`` / ``.md`` / ``.png`` from ``out/evaluations`` alone; the markdown."""
     out = Path(out)

@@ -107,3 +107,26 @@ def test_the_budget_scale_applies_to_the_studys_preset():
     assert full.escape_iterations == 100 and full.escapee_forward and full.warm_sigma0 == 0.03
     assert half.escape_iterations == 50 and half.chase_iterations == tuple(round(n / 2) for n in full.chase_iterations)
     assert half.seed == 3 and half.escapee_forward
+
+
+def test_export_copies_finished_rows_without_their_resume_state(tmp_path):
+    out, dest = tmp_path / "study", tmp_path / "commit"
+    rng = np.random.default_rng(1)
+    for row in ("adversary", "cone"):
+        folder = out / "seed0" / row
+        (folder / "heldout").mkdir(parents=True)
+        (folder / "tb").mkdir()
+        MLPPolicy.random(5, 2, rng).save(folder / "chaser.npz")
+        MLPPolicy.random(3, 2, rng).save(folder / "heldout" / "gen1_escapee0.npz")
+        (folder / "checkpoint.npz").write_bytes(b"resume state")
+    status = {"robot": "agile", "seed": 0, "runs": {
+        "adversary": {"algo": "cmaes-adversarial", "finished": True, "env_steps": 10, "wall_clock_s": 1.0},
+        "cone": {"algo": "cmaes-cone", "finished": False, "env_steps": 5, "wall_clock_s": 0.5}}}  # fmt: skip
+    (out / "seed0" / "reproduce.json").write_text(json.dumps(status))
+    _write(out, "pi_adversary", 0)
+    entries = study.export(out, dest, "chase-escape study", "test machine")
+    copied = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
+    assert copied == ["evaluations/pi_adversary_seed0.json", "seed0/adversary/chaser.npz",
+                      "seed0/adversary/heldout/gen1_escapee0.npz", "seed0/reproduce.json"]  # fmt: skip
+    assert [(e["role"], e["robot"], e["trainer"]) for e in entries] == [
+        ("chaser", "agile", "cmaes-adversarial"), ("escapee", "dotbot", "cmaes-adversarial")]  # fmt: skip

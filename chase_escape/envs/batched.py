@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from chase_escape.core import rules
 from chase_escape.core.geometry import Pose2D
 from chase_escape.core.keywords import check_game_keywords
 from chase_escape.core.records import CHASER, ESCAPEE
@@ -208,41 +209,30 @@ class BatchedGame:
             progress = np.where(gain < 0, gain, progress)
         catch = np.where(caught, self.catch_bonus, 0.0)
         pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
-        fall_cost = self.fall_penalty
-        if self.fall_time_penalty and self.mode == "chase":  # the time this fall cuts short
-            fall_cost = fall_cost + self.fall_time_penalty * (self.max_steps - self.steps) * self.dt
+        fall_cost = rules.fall_cost(self.fall_penalty, self.fall_time_penalty, self.mode, self.max_steps, self.steps,
+                                    self.dt)  # fmt: skip
         r_chaser = progress + catch + pose
         if self.agile:
             r_chaser = r_chaser + np.where(first_fall, -fall_cost, 0.0)
         r_escapee = d - self.d_prev
         d_next = d.copy()
-        ended: dict[int, str] = {}  # row -> why it ended this step (the first reason wins)
-        if self.agile and self.mode == "chase":
-            for i in np.flatnonzero(fell):
-                ended[int(i)] = "chaser fell"
+        # the end rules on the rows this step advanced (finished rows keep their state)
+        rows = np.arange(self.n) if everyone else np.flatnonzero(act)
+        reasons, escapes = rules.end_of_step(fell[rows], caught[rows], d[rows], self.steps[rows], mode=self.mode,
+                                             end_on_catch=self.scenario.end_on_catch,
+                                             escape_distance=self.scenario.escape_distance,
+                                             max_steps=self.max_steps)  # fmt: skip
+        ended = {int(i): reason for i, reason in zip(rows, reasons) if reason is not None}
+        escaped = np.zeros(self.n, dtype=bool)
+        escaped[rows] = escapes
         caught_rows = np.flatnonzero(caught)
         if len(caught_rows):  # rare: per-episode placement draws
             for i in caught_rows:
                 self.catches[i] += 1
-                if self.scenario.end_on_catch:
-                    ended.setdefault(int(i), "escapee caught")
-                else:
+                if not self.scenario.end_on_catch:
                     x, y, yaw = self.plans[i].place(Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])))
                     self.ex[i], self.ey[i], self.eyaw[i] = x, y, yaw
                     d_next[i] = math.hypot(x - self.cx[i], y - self.cy[i])
-        limit = self.scenario.escape_distance
-        if limit is not None:
-            escaped = (d > limit) & act
-            for i in np.flatnonzero(escaped):
-                ended.setdefault(int(i), "escapee escaped")
-        else:
-            escaped = np.zeros(self.n, dtype=bool)
-        timed_out = self.steps >= self.max_steps
-        if timed_out.any():
-            for i in np.flatnonzero(act & timed_out):
-                if int(i) not in ended:
-                    ended[int(i)] = "time limit"
-                    escaped[i] = escaped[i] or self.scenario.end_on_catch
         self.d_prev = keep(d_next, self.d_prev)
         self.distance, self.heading_error = keep(d, self.distance), keep(heading_error, self.heading_error)
         self.caught, self.escaped = keep(caught, self.caught), keep(escaped, self.escaped)

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from chase_escape.core import rules
 from chase_escape.core.geometry import Pose2D, wrap_angle
 from chase_escape.core.keywords import MODES
 from chase_escape.core.rewards import chaser_reward, check_progress_discount, escapee_reward
@@ -181,9 +182,8 @@ class ChaseEscapeGame:
         heading_error = self.heading_error(pose)
         caught = d <= self.d_min
         fell = self.chaser.fallen()
-        fall_cost = self.fall_penalty
-        if self.fall_time_penalty and self.mode == "chase":  # the time this fall cuts short
-            fall_cost += self.fall_time_penalty * (self.max_steps - self.steps) * self.dt
+        fall_cost = rules.fall_cost(self.fall_penalty, self.fall_time_penalty, self.mode, self.max_steps, self.steps,
+                                    self.dt)  # fmt: skip
         r_chaser, chaser_terms = chaser_reward(
             self._d_prev, d, heading_error, caught,
             self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
@@ -191,24 +191,18 @@ class ChaseEscapeGame:
         )  # fmt: skip
         self._has_fallen = self._has_fallen or fell
         r_escapee, escapee_terms = escapee_reward(self._d_prev, d)
-        escaped = replaced = False
+        reasons, escapes = rules.end_of_step([fell], [caught], [d], [self.steps], mode=self.mode,
+                                             end_on_catch=self.scenario.end_on_catch,
+                                             escape_distance=self.scenario.escape_distance,
+                                             max_steps=self.max_steps)  # fmt: skip
+        reason, escaped, replaced = reasons[0], bool(escapes[0]), False
         d_next = d
-        reason = "chaser fell" if fell and self.mode == "chase" else None
         if caught:
             self.catches += 1
-            if self.scenario.end_on_catch:
-                reason = reason or "escapee caught"
-            else:  # re-place; the next step's progress starts from the new distance
+            if not self.scenario.end_on_catch:  # re-place; the next step's progress starts from the new distance
                 self.escapee.pose = self._plan.place(pose)
                 d_next = self.distance(pose)
                 replaced = True
-        limit = self.scenario.escape_distance
-        if limit is not None and d > limit:
-            escaped = True
-            reason = reason or "escapee escaped"
-        if reason is None and self.steps >= self.max_steps:
-            reason = "time limit"
-            escaped = escaped or self.scenario.end_on_catch  # not caught in time (paper, sine test)
         self._d_prev = d_next
 
         chaser_obs, escapee_obs = self.observations(pose)
