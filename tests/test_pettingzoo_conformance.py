@@ -134,9 +134,13 @@ def test_pettingzoo_render_test_passes_on_a_display_of_its_own(tmp_path):
             number = f.readline().strip()
         assert number.isdigit(), "Xvfb did not report its display"
         env = {**os.environ, "DISPLAY": f":{number}"}
-        out = subprocess.run([sys.executable, "-c", _RENDER_SCRIPT], env=env, capture_output=True, text=True,
-                             timeout=300)  # fmt: skip
-        assert out.returncode == 0, out.stderr[-3000:]
+        for _ in range(2):  # once, on a busy machine, PyBullet's GUI could not reach the fresh server: retry that
+            out = subprocess.run([sys.executable, "-c", _RENDER_SCRIPT], env=env, capture_output=True, text=True,
+                                 timeout=300)  # fmt: skip
+            if "cannot connect to X server" not in out.stderr or server.poll() is not None:
+                break
+        alive = "running" if server.poll() is None else f"exited with {server.returncode}"
+        assert out.returncode == 0, f"(Xvfb on :{number}: {alive}) " + out.stderr[-3000:]
         assert "refused: render_mode='human': another env of this process has PyBullet's GUI open" in out.stdout
         assert "render_test passed" in out.stdout.splitlines()  # PyBullet's GUI prints its own lines at exit
     finally:

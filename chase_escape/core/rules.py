@@ -16,30 +16,31 @@ Per step, in this order (the first reason that applies is the episode's):
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 FELL, CAUGHT, ESCAPED, TIME_LIMIT = "chaser fell", "escapee caught", "escapee escaped", "time limit"
 
 
-def end_of_step(fell: np.ndarray, caught: np.ndarray, distance: np.ndarray, steps: np.ndarray, *, mode: str,
-                end_on_catch: bool, escape_distance: float | None, max_steps: int | np.ndarray,
+def end_of_step(fell: ArrayLike, caught: ArrayLike, distance: ArrayLike, steps: ArrayLike, *, mode: str,
+                end_on_catch: bool, escape_distance: float | None, max_steps: int,
                 ) -> tuple[list[str | None], np.ndarray]:  # fmt: skip
     """Why each episode ends at this step (``None``: it goes on) and whether it counts as an escape,
     from this step's ``fell`` (a new fall), ``caught``, ``distance`` and ``steps`` taken (arrays of
     the episodes stepped)."""
-    fell, caught = np.asarray(fell, dtype=bool), np.asarray(caught, dtype=bool)
-    reasons: list[str | None] = [None] * len(caught)
+    fell_rows, caught_rows = np.asarray(fell, dtype=bool), np.asarray(caught, dtype=bool)
+    reasons: list[str | None] = [None] * len(caught_rows)
     if mode == "chase":
-        for i in np.flatnonzero(fell):
+        for i in np.flatnonzero(fell_rows):
             reasons[i] = FELL
     if end_on_catch:
-        for i in np.flatnonzero(caught):
+        for i in np.flatnonzero(caught_rows):
             reasons[i] = reasons[i] or CAUGHT
     if escape_distance is not None:
         escaped = np.asarray(distance) > escape_distance
         for i in np.flatnonzero(escaped):
             reasons[i] = reasons[i] or ESCAPED
     else:
-        escaped = np.zeros(len(caught), dtype=bool)
+        escaped = np.zeros(len(caught_rows), dtype=bool)
     for i in np.flatnonzero(np.asarray(steps) >= max_steps):
         if reasons[i] is None:
             reasons[i] = TIME_LIMIT
