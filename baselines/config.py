@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, get_args, get_origin, get_type_hints
 
+from chase_escape.core.keywords import check_executor
+
 
 def _f(default: Any, help: str) -> Any:
     return field(default=default, metadata={"help": help})
@@ -240,12 +242,6 @@ class CMAESConfig(EnvConfig):
                 f"curriculum_start_steps: expected 1 <= steps < max_steps={self.max_steps} with "
                 f"curriculum_iterations={self.curriculum_iterations}, got {self.curriculum_start_steps}"
             )
-
-
-def check_executor(kind: str) -> None:
-    from chase_escape.core.keywords import check_executor as check
-
-    check(kind)
 
 
 def _parse(hint: Any, raw: str, key: str) -> Any:

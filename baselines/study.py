@@ -196,10 +196,9 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str) -> lis
                                 "trainer": run["algo"], "preset": f"{status['robot']} + study.STUDY_OVERRIDES",
                                 "command": command, "env_steps": run["env_steps"], "wall_clock_s": run["wall_clock_s"],
                                 "machine": machine})  # fmt: skip
-    for name in ("evaluations",):
-        if (out / name).is_dir():
-            shutil.rmtree(dest / name, ignore_errors=True)
-            shutil.copytree(out / name, dest / name)
+    if (out / "evaluations").is_dir():
+        shutil.rmtree(dest / "evaluations", ignore_errors=True)
+        shutil.copytree(out / "evaluations", dest / "evaluations")
     for name in ("aggregate.json", "aggregate.md", "aggregate.png"):
         if (out / name).exists():
             shutil.copy2(out / name, dest / name)

@@ -47,15 +47,25 @@ def policy_chaser(robot: str, metadata: dict[str, Any]) -> str | ChaserConfig:
     return chaser_spec(robot, metadata.get("action_scale") if metadata.get("robot", robot) == robot else None)
 
 
+#: each chaser config's robot class (its dimensions and mirror maps are class-level)
+ROBOT_CLASSES: dict[type, type] = {LaikagoConfig: Laikago, UnicycleConfig: Unicycle, AgileConfig: Agile}
+
+
+def robot_class(chaser: str | ChaserConfig) -> type:
+    """The robot class a chaser name or config builds, without building a world for it."""
+    return ROBOT_CLASSES[type(chaser_config(chaser))]
+
+
 def chaser_dims(chaser: str | ChaserConfig) -> tuple[int, int]:
     """``(observation size, action size)`` of a chaser, without building a world for it."""
-    robot = {LaikagoConfig: Laikago, UnicycleConfig: Unicycle, AgileConfig: Agile}[type(chaser_config(chaser))]
+    robot = robot_class(chaser)
     return robot.own_obs_dim + 3, robot.action_dim
 
 
 __all__ = [
     "CHASERS",
     "KINEMATIC_CHASERS",
+    "ROBOT_CLASSES",
     "Agile",
     "AgileConfig",
     "ChaserConfig",
@@ -69,5 +79,6 @@ __all__ = [
     "chaser_dims",
     "chaser_spec",
     "policy_chaser",
+    "robot_class",
     "unicycle_step",
 ]

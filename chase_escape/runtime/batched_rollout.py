@@ -23,9 +23,8 @@ from chase_escape.core.records import CHASER, ESCAPEE, Episode
 from chase_escape.envs.batched import BatchedGame, _check_batch_actions
 from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
 from chase_escape.policies.mlp import squash
-from chase_escape.robots import AgileConfig
-from chase_escape.robots.agile import Agile
-from chase_escape.robots.unicycle import Unicycle, commanded_twist
+from chase_escape.robots import robot_class
+from chase_escape.robots.unicycle import commanded_twist
 
 #: Distinct MLP weight sets (chasers' and escapees' together) per batch. Every step reads each set
 #: once, so a batch trades the per-step game overhead (shared by more episodes in a bigger batch)
@@ -283,7 +282,7 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
     obs_sum = np.zeros((n, 5)) if obs_stats else None
     obs_sq = np.zeros((n, 5)) if obs_stats else None
     kinematic = game.chaser_config  # unicycle or agile: the same command map and mirror maps
-    robot = Agile if isinstance(kinematic, AgileConfig) else Unicycle
+    robot = robot_class(kinematic)
     # batched MLPs and built-ins give finite actions in [-1, 1]: the env's action check only matters
     # (and only runs) when some policy is called one episode at a time
     check_c, check_e = bool(chaser_policy.fallback), bool(escapee_policy.fallback)
