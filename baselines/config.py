@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, get_args, get_origin, get_type_hints
 
-from chase_escape.core.keywords import check_executor
+from chase_escape.core.keywords import GameKeywords, check_executor
 
 
 def _f(default: Any, help: str) -> Any:
@@ -124,16 +124,14 @@ class EnvConfig(ConfigMixin):
         return meta
 
     def check_env(self) -> None:
-        """The env fields' ranges (called from each trainer config's ``__post_init__``)."""
-        from chase_escape.core.rewards import check_progress_discount
+        """The env fields checked as every API of the game checks them (:class:`GameKeywords`, the
+        same messages), plus the config's own (called from each trainer config's ``__post_init__``)."""
         from chase_escape.robots import CHASERS
 
         if self.chaser not in CHASERS:
             raise ValueError(f"chaser: expected one of {sorted(CHASERS)}, got {self.chaser!r}")
-        self.check_minimums({"max_steps": 1, "action_repeat": 1, "solver_iterations": 1, "fall_penalty": 0,
-                             "fall_time_penalty": 0}, positive=("d_min", "action_scale"))  # fmt: skip
-        self.chaser_spec()  # action_scale on a robot other than the Laikago
-        check_progress_discount(self.progress_discount)
+        self.check_minimums({"solver_iterations": 1}, positive=("action_scale",))
+        GameKeywords(**self.env_keywords())  # chaser_spec() inside: action_scale on a robot other than the Laikago
 
 
 @dataclass(frozen=True)

@@ -98,14 +98,57 @@ BAD_KEYWORDS = [({"d_min": -1.0}, "d_min: expected a positive finite"),
                 ({"mode": "flee"}, "mode: expected one of")]  # fmt: skip
 
 
+BAD_GAME_ONLY = [({"catch_bonus": float("inf")}, "catch_bonus: expected a finite number"),
+                 ({"num_solver_iterations": 0}, "num_solver_iterations: expected an integer >= 1"),
+                 ({"progress_discount": "all"}, "progress_discount: expected one of"),
+                 ({"scenario": "maze"}, "scenario: expected one of")]  # fmt: skip
+
+
+def _apis(chaser):
+    """Every API of the game that takes its keywords, built with ``chaser`` and ``bad``."""
+    from chase_escape.single_agent.vector import ChaserVectorEnv
+    from chase_escape.single_agent.wrappers import ChaserEnv, EscapeeEnv
+
+    return {
+        "parallel_env": lambda **bad: chase_escape.parallel_env(chaser=chaser, **bad),
+        "env": lambda **bad: chase_escape.env(chaser=chaser, **bad),
+        "BatchedParallelEnv": lambda **bad: chase_escape.BatchedParallelEnv(2, chaser=chaser, **bad),
+        "ChaserEnv": lambda **bad: ChaserEnv(chaser=chaser, **bad),
+        "EscapeeEnv": lambda **bad: EscapeeEnv("pursuit", chaser=chaser, **bad),
+        "ChaserVectorEnv": lambda **bad: ChaserVectorEnv(2, chaser=chaser, **bad),
+    }
+
+
 @pytest.mark.parametrize("chaser", ["unicycle", "agile"])
-@pytest.mark.parametrize("bad, message", BAD_KEYWORDS)
-def test_the_batched_api_refuses_what_parallel_env_refuses_with_the_same_message(chaser, bad, message):
+@pytest.mark.parametrize("bad, message", BAD_KEYWORDS + BAD_GAME_ONLY)
+def test_every_api_of_the_game_refuses_what_parallel_env_refuses_with_the_same_message(chaser, bad, message):
     with pytest.raises((ValueError, TypeError), match=message) as single:
         chase_escape.parallel_env(chaser=chaser, **bad)
-    with pytest.raises((ValueError, TypeError), match=message) as batched:
-        chase_escape.BatchedParallelEnv(2, chaser=chaser, **bad)
-    assert str(single.value) == str(batched.value) and type(single.value) is type(batched.value)
+    for name, build in _apis(chaser).items():
+        with pytest.raises((ValueError, TypeError), match=message) as other:
+            build(**bad)
+        assert (str(other.value), type(other.value)) == (str(single.value), type(single.value)), name
+
+
+@pytest.mark.parametrize("bad, message", BAD_KEYWORDS[:-1])  # the trainer picks the mode itself
+def test_the_trainer_configs_refuse_the_env_keywords_the_env_refuses_with_the_same_message(bad, message):
+    from chase_escape_baselines.config import CMAESConfig
+    from chase_escape_baselines.matd3 import MATD3Config
+    from chase_escape_baselines.sb3 import SB3Config
+
+    with pytest.raises((ValueError, TypeError), match=message) as single:
+        chase_escape.parallel_env(chaser="unicycle", **bad)
+    for config in (CMAESConfig, MATD3Config, SB3Config):
+        with pytest.raises((ValueError, TypeError), match=message) as other:
+            config(chaser="unicycle", **bad)
+        assert str(other.value) == str(single.value), config.__name__
+
+
+def test_an_unknown_game_keyword_names_the_api_and_the_keywords_it_takes():
+    with pytest.raises(TypeError, match=r"ChaseEscapeEnv: unexpected keyword 'dmin'; expected some of \['chaser'"):
+        chase_escape.parallel_env(chaser="unicycle", dmin=0.6)
+    with pytest.raises(TypeError, match=r"BatchedGame: unexpected keyword 'dmin'"):
+        chase_escape.BatchedParallelEnv(2, dmin=0.6)
 
 
 def test_physics_blow_up_never_yields_nan(make_env):

@@ -11,7 +11,7 @@ import pytest
 
 from chase_escape import rollout
 from chase_escape.core.geometry import Pose2D
-from chase_escape.core.scenarios import scenario_config
+from chase_escape.core.keywords import GameKeywords
 from chase_escape.envs.game import ChaseEscapeGame
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies.scripted import pursuit_action
@@ -21,7 +21,7 @@ STILL = np.zeros(2)
 
 
 def _game(scenario="cone", **kw):
-    return ChaseEscapeGame(chaser_config("unicycle"), scenario_config(scenario), **kw)
+    return ChaseEscapeGame(chaser_config("unicycle"), GameKeywords(chaser="unicycle", scenario=scenario, **kw))
 
 
 def test_the_adapter_plays_the_games_episode_step_for_step():

@@ -22,7 +22,6 @@ PettingZoo-style API over the batch (dicts of arrays, one row per episode); see 
 
 from __future__ import annotations
 
-import inspect
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -31,10 +30,9 @@ import numpy as np
 
 from chase_escape.core import rules
 from chase_escape.core.geometry import Pose2D
-from chase_escape.core.keywords import check_game_keywords
+from chase_escape.core.keywords import GAME_KEYWORDS, GameKeywords
 from chase_escape.core.records import CHASER, ESCAPEE
-from chase_escape.core.rewards import check_progress_discount
-from chase_escape.core.scenarios import Sine, scenario_config
+from chase_escape.core.scenarios import Sine
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
 from chase_escape.robots.unicycle import commanded_twist
@@ -54,7 +52,7 @@ def is_batchable(env_kwargs: dict[str, Any]) -> bool:
         cfg = chaser_config(env_kwargs.get("chaser", "laikago"))
     except (TypeError, ValueError):
         return False
-    return isinstance(cfg, KINEMATIC_CHASERS) and set(env_kwargs) <= _GAME_KEYWORDS
+    return isinstance(cfg, KINEMATIC_CHASERS) and set(env_kwargs) <= set(GAME_KEYWORDS)
 
 
 class BatchedGame:
@@ -65,42 +63,26 @@ class BatchedGame:
     (``self.active``); finished episodes keep their final state.
     """
 
-    def __init__(
-        self,
-        chaser: Any = "unicycle",
-        scenario: Any = "cone",
-        mode: str = "chase",
-        max_steps: int | None = None,
-        d_min: float = 0.5,
-        catch_bonus: float = 1.0,
-        pose_weight: float = 0.0005,
-        fall_penalty: float = 0.0,
-        action_repeat: int = 1,
-        escapee: DotBotConfig = DotBotConfig(),
-        num_solver_iterations: int = 50,  # accepted for keyword compatibility: nothing is simulated
-        fall_time_penalty: float = 0.0,
-        progress_discount: str = "paper",
-    ) -> None:
-        self.chaser_config = chaser_config(chaser)
+    def __init__(self, chaser: Any = "unicycle", scenario: Any = "cone", **keywords: Any) -> None:
+        # the single env's checks, so both refuse the same values with the same message
+        self.keywords = game = GameKeywords.from_keywords("BatchedGame", {"chaser": chaser, "scenario": scenario,
+                                                                          **keywords})  # fmt: skip
+        self.chaser_config = chaser_config(game.chaser)
         if not isinstance(self.chaser_config, KINEMATIC_CHASERS):
             raise ValueError(
                 f"BatchedGame: expected a kinematic chaser ('unicycle', 'agile'), got {self.chaser_config.name!r}"
             )
         self.agile = isinstance(self.chaser_config, AgileConfig)
-        # the single env's checks, so both refuse the same values with the same message
-        mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat = check_game_keywords(
-            mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat
-        )
-        self.scenario = scenario_config(scenario)
-        self.max_steps = max_steps if max_steps is not None else self.scenario.max_steps
-        self.default_d_min = d_min
-        self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
-        self.mode = mode
-        self.fall_penalty, self.fall_time_penalty = fall_penalty, fall_time_penalty
-        self.progress_discount = check_progress_discount(progress_discount)
-        self.action_repeat = action_repeat
+        self.scenario = game.scenario
+        self.max_steps = game.episode_steps
+        self.default_d_min = game.d_min
+        self.catch_bonus, self.pose_weight = game.catch_bonus, game.pose_weight
+        self.mode = game.mode
+        self.fall_penalty, self.fall_time_penalty = game.fall_penalty, game.fall_time_penalty
+        self.progress_discount = game.progress_discount
+        self.action_repeat = game.action_repeat
         self.dt = SIM_TIMESTEP * self.action_repeat
-        self.escapee_config = escapee
+        self.escapee_config = game.escapee if game.escapee is not None else DotBotConfig()
         self.n = 0
 
     # --- episodes ------------------------------------------------------------------------------
@@ -313,9 +295,6 @@ class BatchedGame:
 
 
 #: the env keywords a BatchedGame takes (render options are not among them)
-_GAME_KEYWORDS = frozenset(inspect.signature(BatchedGame).parameters)
-
-
 def _check_batch_actions(agent: str, actions: np.ndarray, active: np.ndarray, n: int, dim: int) -> np.ndarray:
     """The env's action rule on a batch: real, shape ``(n, dim)``, finite; clipped to [-1, 1]."""
     arr = np.asarray(actions)

@@ -22,9 +22,8 @@ import numpy as np
 
 from chase_escape.core import rules
 from chase_escape.core.geometry import Pose2D, wrap_angle
-from chase_escape.core.keywords import MODES
-from chase_escape.core.rewards import chaser_reward, check_progress_discount, escapee_reward
-from chase_escape.core.scenarios import ScenarioConfig
+from chase_escape.core.keywords import GameKeywords
+from chase_escape.core.rewards import chaser_reward, escapee_reward
 from chase_escape.robots import DotBot, DotBotConfig
 from chase_escape.robots.world import SIM_TIMESTEP, SPHERE, World
 
@@ -91,48 +90,25 @@ class ChaseEscapeGame:
     """The game's state and rules (see the module docstring).
 
     Args:
-        chaser: a chaser robot config (``LaikagoConfig`` / ``UnicycleConfig``), built in a new world.
-        scenario: a scenario config (:mod:`chase_escape.core.scenarios`).
-        mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
-        max_steps: episode length in game steps.
-        d_min, catch_bonus, pose_weight, fall_penalty, fall_time_penalty: as
-            :class:`chase_escape.envs.pettingzoo_env.ChaseEscapeEnv`.
-        action_repeat: 0.002-s simulation steps per game step.
-        escapee: the dot-bot's numbers.
+        chaser: a chaser robot config (``LaikagoConfig`` / ``UnicycleConfig`` / ``AgileConfig``),
+            built in a new world.
+        keywords: the game's checked keywords (:class:`chase_escape.core.keywords.GameKeywords`;
+            its ``chaser`` is not read: ``chaser`` is the resolved one).
         gui: open PyBullet's GUI instead of a headless client.
-        num_solver_iterations: PyBullet solver iterations.
-        progress_discount: as :class:`chase_escape.envs.pettingzoo_env.ChaseEscapeEnv`.
         visuals: load the robot's visual meshes (needed only to render).
     """
 
-    def __init__(
-        self,
-        chaser: Any,
-        scenario: ScenarioConfig,
-        mode: str = "chase",
-        max_steps: int = 2000,
-        d_min: float = 0.5,
-        catch_bonus: float = 1.0,
-        pose_weight: float = 0.0005,
-        fall_penalty: float = 0.0,
-        action_repeat: int = 1,
-        escapee: DotBotConfig = DotBotConfig(),
-        fall_time_penalty: float = 0.0,
-        gui: bool = False,
-        num_solver_iterations: int = 50,
-        visuals: bool = True,
-        progress_discount: str = "paper",
-    ) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
-        self.scenario, self.mode, self.max_steps = scenario, mode, int(max_steps)
-        self.d_min = float(d_min)
-        self.catch_bonus, self.pose_weight = float(catch_bonus), float(pose_weight)
-        self.fall_penalty, self.fall_time_penalty = float(fall_penalty), float(fall_time_penalty)
-        self.progress_discount = check_progress_discount(progress_discount)
-        self.action_repeat = int(action_repeat)
+    def __init__(self, chaser: Any, keywords: GameKeywords, gui: bool = False, visuals: bool = True) -> None:
+        self.keywords = keywords
+        self.scenario, self.mode, self.max_steps = keywords.scenario, keywords.mode, keywords.episode_steps
+        self.d_min = keywords.d_min
+        self.catch_bonus, self.pose_weight = keywords.catch_bonus, keywords.pose_weight
+        self.fall_penalty, self.fall_time_penalty = keywords.fall_penalty, keywords.fall_time_penalty
+        self.progress_discount = keywords.progress_discount
+        self.action_repeat = keywords.action_repeat
         self.dt = SIM_TIMESTEP * self.action_repeat
-        self.world = World(gui=gui, num_solver_iterations=num_solver_iterations)
+        escapee = keywords.escapee if keywords.escapee is not None else DotBotConfig()
+        self.world = World(gui=gui, num_solver_iterations=keywords.num_solver_iterations)
         self.chaser = chaser.build(self.world, visuals=visuals)
         self.escapee = DotBot(escapee)
         self.escapee_marker = self.world.add_marker(SPHERE, (0.9, 0.1, 0.1, 1), radius=0.12)  # shows the dot-bot

@@ -37,14 +37,13 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from chase_escape.core.keywords import check_d_min, check_game_keywords
+from chase_escape.core.keywords import GameKeywords, check_d_min
 from chase_escape.core.records import CHASER, ESCAPEE
 from chase_escape.core.rewards import CHASER_TERMS, ESCAPEE_TERMS
-from chase_escape.core.scenarios import scenario_config
 from chase_escape.envs import render as _render
 from chase_escape.envs.bounds import observation_bounds, state_bounds
 from chase_escape.envs.game import ChaseEscapeGame, GameStep
-from chase_escape.robots import DotBotConfig, chaser_config
+from chase_escape.robots import chaser_config
 from chase_escape.robots.laikago import LaikagoConfig
 
 
@@ -52,29 +51,12 @@ class ChaseEscapeEnv(ParallelEnv):
     """Chaser vs escapee over PyBullet.
 
     Args:
-        chaser: ``"laikago"``, ``"unicycle"``, ``"agile"`` or a ``LaikagoConfig`` / ``UnicycleConfig`` /
-            ``AgileConfig``.
-        scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"zigzag"``, ``"sine"``,
-            ``"learned"`` or a scenario config (see :mod:`chase_escape.core.scenarios`).
-        mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
-        max_steps: episode length in **env steps**; ``None`` takes the scenario's (2000, sine 10000).
-            One env step is ``0.002 * action_repeat`` s, so the paper's 2000-step "4 s" episode is
-            4 s at ``action_repeat=1`` and 40 s at ``action_repeat=10``: for a length in seconds
-            pass ``max_steps=round(seconds / (0.002 * action_repeat))``.
-        d_min: catch distance (m); ``reset(options={"d_min": x})`` changes it per episode.
-        catch_bonus: w1 of Eq. 1.
-        pose_weight: w2 of Eq. 1.
-        fall_penalty: subtracted once, at the chaser's first fall in an episode (not in the paper; 0).
-        fall_time_penalty: also subtracted at that fall, per second of the episode it cuts short
-            (``"chase"`` mode; not in the paper; 0).
-        action_repeat: 0.002 s simulation steps per env step (1: control at 500 Hz); it also
-            scales the wall time of ``max_steps`` (above) and ``metadata["render_fps"]``.
-        escapee: the dot-bot's numbers.
+        chaser, scenario, and every other game keyword (``mode``, ``max_steps``, ``d_min``,
+            ``catch_bonus``, ``pose_weight``, ``fall_penalty``, ``fall_time_penalty``,
+            ``action_repeat``, ``escapee``, ``num_solver_iterations``, ``progress_discount``): see
+            :class:`chase_escape.core.keywords.GameKeywords`, which checks them.
         render_mode: ``None``, ``"rgb_array"`` (TinyRenderer, headless) or ``"human"`` (GUI).
         render_size: ``(width, height)`` of rgb_array frames.
-        num_solver_iterations: PyBullet solver iterations (PyBullet's default 50).
-        progress_discount: ``"paper"`` (Eq. 1: the heading discount on every distance change) or
-            ``"gains"`` (on gains only; a loss counts in full. Not in the paper).
         max_cycles: PettingZoo's name for ``max_steps`` (its ``max_cycles_test``); give one of the two.
     """
 
@@ -91,44 +73,35 @@ class ChaseEscapeEnv(ParallelEnv):
         self,
         chaser: Any = "laikago",
         scenario: Any = "cone",
-        mode: str = "chase",
-        max_steps: int | None = None,
-        d_min: float = 0.5,
-        catch_bonus: float = 1.0,
-        pose_weight: float = 0.0005,
-        fall_penalty: float = 0.0,
-        action_repeat: int = 1,
-        escapee: DotBotConfig = DotBotConfig(),
+        *,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (320, 240),
-        num_solver_iterations: int = 50,
-        fall_time_penalty: float = 0.0,
-        progress_discount: str = "paper",
         max_cycles: int | None = None,
+        **keywords: Any,
     ) -> None:
-        self._keywords = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        # what a copy or an unpickled env is built from (__reduce__)
+        self._keywords = {"chaser": chaser, "scenario": scenario, "render_mode": render_mode,
+                          "render_size": render_size, "max_cycles": max_cycles, **keywords}  # fmt: skip
         if max_cycles is not None:  # PettingZoo's name for the episode length (its max_cycles_test)
+            max_steps = keywords.get("max_steps")
             if max_steps is not None and max_steps != max_cycles:
                 raise ValueError(f"max_cycles: the same as max_steps (env steps), give one; got {max_cycles!r} "
                                  f"and max_steps={max_steps!r}")  # fmt: skip
-            max_steps = max_cycles
-        mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat = check_game_keywords(
-            mode, max_steps, d_min, fall_penalty, fall_time_penalty, action_repeat
+            keywords["max_steps"] = max_cycles
+        self.game_keywords = game = GameKeywords.from_keywords(
+            "ChaseEscapeEnv", {"chaser": chaser, "scenario": scenario, **keywords}
         )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode: expected None, 'rgb_array' or 'human', got {render_mode!r}")
         self.render_size = _check_render_size(render_size)
-        self.chaser_config = chaser_config(chaser)
-        self.scenario = scenario_config(scenario)
-        self.default_d_min = d_min
+        self.chaser_config = chaser_config(game.chaser)
+        self.scenario = game.scenario
+        self.default_d_min = game.d_min
         self.render_mode = render_mode
         # Headless, the robot's visual meshes are never drawn: skip them (most of an env's memory).
         self.game = ChaseEscapeGame(
-            self.chaser_config, self.scenario, mode, max_steps if max_steps is not None else self.scenario.max_steps,
-            self.default_d_min, catch_bonus, pose_weight, fall_penalty, action_repeat, escapee,
-            fall_time_penalty, gui=render_mode == "human", num_solver_iterations=num_solver_iterations,
-            visuals=render_mode is not None, progress_discount=progress_discount,
-        )  # fmt: skip
+            self.chaser_config, game, gui=render_mode == "human", visuals=render_mode is not None
+        )
         g = self.game
         self.mode, self.max_steps, self.dt, self.action_repeat = g.mode, g.max_steps, g.dt, g.action_repeat
         # frames come once per env step: the instance's rate follows action_repeat (class default: 500 Hz / 10)
