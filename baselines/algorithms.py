@@ -57,7 +57,15 @@ class AlgorithmSpec:
         return self.trainer_class()(self.name, config, run_dir, resume=resume)
 
 
-CMAES_ALGORITHMS = ("cmaes-adversarial", "cmaes-single", "cmaes-cone", "cmaes-circular", "cmaes-zigzag")
+#: ``cmaes-straight`` (not in the paper): the top-speed test's chaser (scenarios.Straight)
+CMAES_ALGORITHMS = (
+    "cmaes-adversarial",
+    "cmaes-single",
+    "cmaes-cone",
+    "cmaes-circular",
+    "cmaes-zigzag",
+    "cmaes-straight",
+)
 ACTOR_CRITIC_ALGORITHMS = ("maddpg", "matd3")
 SB3_ALGORITHMS = ("sb3-ppo", "sb3-sac")
 ALGORITHMS: dict[str, AlgorithmSpec] = {

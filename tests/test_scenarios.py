@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from chase_escape.core.geometry import Pose2D, planar_to_local
-from chase_escape.core.scenarios import Circular, Cone, Sine, StaticZigzag, Zigzag, scenario_config
+from chase_escape.core.scenarios import Circular, Cone, Sine, StaticZigzag, Straight, Zigzag, scenario_config
 
 
 def _bearings(cfg, chaser, n=500):
@@ -32,6 +32,18 @@ def test_cone_places_ahead_of_the_current_pose():
 def test_circular_uses_the_full_ring():
     rb = _bearings(Circular(), Pose2D(0, 0, 0))
     assert (np.abs(rb[:, 1]) > 150).any() and (np.abs(rb[:, 1]) < 30).any()
+
+
+def test_straight_places_the_target_50_m_dead_ahead_so_the_reward_is_forward_speed(make_env):
+    rb = _bearings(Straight(), Pose2D(1.0, 2.0, 0.7), n=5)
+    np.testing.assert_allclose(rb, [[50.0, 0.0]] * 5, atol=1e-9)
+    env = make_env(chaser="unicycle", scenario="straight")
+    env.reset(seed=0)
+    full_speed = {"chaser_0": np.array([1.0, 0.0]), "escapee_0": np.zeros(2)}
+    _, rewards, _, _, infos = env.step(full_speed)
+    _, rewards, _, _, infos = env.step(full_speed)
+    # the progress term of Eq. 1 at heading error 0: the distance run in one step
+    assert rewards["chaser_0"] == pytest.approx(infos["chaser_0"]["chaser_speed"] * env.dt, rel=1e-6)
 
 
 def test_zigzag_vertices_alternate_sides_and_advance():

@@ -12,6 +12,7 @@ name               placement                                                    
 ``cone``           r in [2, 3] m, bearing in [-30, 30] deg of the chaser's      still       2000
                    current heading
 ``circular``       r in [2, 3] m, bearing in [-180, 180) deg                    still       2000
+``straight``       50 m straight ahead (not in the paper: the top-speed test)    still       2000
 ``zigzag``         vertices drawn at reset in the start frame: x advances       still       2000
                    U[1.5, 2.5] m per vertex, y alternates sides at U[1, 2] m
 ``sine``           starts 2 m ahead; moves at 2 m/s along y = A sin(w (x - 2)),  scripted    10000
@@ -138,6 +139,18 @@ class Circular(Cone):
 
 
 @dataclass(frozen=True)
+class Straight(Cone):
+    """A still target straight ahead, farther than any chaser runs in an episode: the top-speed
+    test (not in the paper). A chaser trained here learns only to run forward fast without
+    falling (Eq. 1's progress term is its forward speed), which bounds what a robot can reach."""
+
+    name: ClassVar[str] = "straight"
+    min_radius: float = 50.0
+    max_radius: float = 50.0
+    half_angle_deg: float = 0.0
+
+
+@dataclass(frozen=True)
 class Learned(Cone):
     """Cone placement; the escapee agent's twist actions drive the dot-bot."""
 
@@ -200,7 +213,8 @@ class Sine:
 
 
 ScenarioConfig = Union[Cone, Zigzag, Sine]
-SCENARIOS: dict[str, type] = {cls.name: cls for cls in (StaticZigzag, Cone, Circular, Zigzag, Sine, Learned, Unseen)}
+SCENARIOS: dict[str, type] = {cls.name: cls for cls in (StaticZigzag, Cone, Circular, Straight, Zigzag, Sine, Learned,
+                                                          Unseen)}  # fmt: skip
 
 
 def scenario_config(scenario: str | ScenarioConfig, **overrides: Any) -> ScenarioConfig:
