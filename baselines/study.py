@@ -37,6 +37,7 @@ from chase_escape.runtime.evaluation import evaluate
 
 from . import paper_tables, reproduce, statistics
 from .best_response import PRESETS, BestResponseConfig, exploitability
+from .checkpoint_format import has_checkpoint
 
 #: the aggregate's metrics: higher is better for each (the probability of improvement reads so)
 METRICS = {
@@ -168,12 +169,18 @@ def run_study(out: str | Path, robot: str = "agile", seeds: list[int] = (0, 1, 2
 #: what a run folder holds that a commit leaves out: the resume state (a row is exported once it has
 #: finished, and a finished row never reads it again), TensorBoard logs, the one-process lock
 EXPORT_SKIP = ("checkpoint.npz", "replay_buffer.npz", "tb", ".lock")
+#: what an unfinished row's export leaves out: it keeps its resume state, so that it continues
+IN_PROGRESS_SKIP = ("tb", ".lock")
 
 
-def export(out: str | Path, dest: str | Path, command: str, machine: str) -> list[dict[str, Any]]:
+def export(out: str | Path, dest: str | Path, command: str, machine: str,
+           in_progress: bool = False) -> list[dict[str, Any]]:  # fmt: skip
     """Copy the study's finished rows, evaluations and aggregate from ``out`` into ``dest`` (for a
     commit; copying ``dest`` back to ``out`` and rerunning the study command resumes it), and
-    return a manifest entry for every policy copied (``docs/results/manifest.json``)."""
+    return a manifest entry for every policy copied (``docs/results/manifest.json``).
+    ``in_progress``: also copy each row that has a checkpoint but has not finished, resume state
+    included (stop the study first), so that the rerun continues it instead of starting it over;
+    its policies get no manifest entry until it has finished."""
     import shutil
 
     out, dest = Path(out), Path(dest)
@@ -183,6 +190,14 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str) -> lis
         target = dest / folder.name
         target.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
+        if in_progress:
+            for row in sorted(
+                {*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS}
+                - {r for r, run in status["runs"].items() if run.get("finished")}
+            ):
+                if has_checkpoint(folder / row):
+                    shutil.rmtree(target / row, ignore_errors=True)
+                    shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*IN_PROGRESS_SKIP))
         for row, run in status["runs"].items():
             if not run.get("finished"):
                 continue

@@ -130,3 +130,9 @@ def test_export_copies_finished_rows_without_their_resume_state(tmp_path):
                       "seed0/adversary/heldout/gen1_escapee0.npz", "seed0/reproduce.json"]  # fmt: skip
     assert [(e["role"], e["robot"], e["trainer"]) for e in entries] == [
         ("chaser", "agile", "cmaes-adversarial"), ("escapee", "dotbot", "cmaes-adversarial")]  # fmt: skip
+    # a stopped study's unfinished row travels with its resume state, so that it continues
+    again = study.export(out, dest, "chase-escape study", "test machine", in_progress=True)
+    cone = dest / "seed0" / "cone"
+    copied = sorted(str(p.relative_to(cone)) for p in cone.rglob("*") if p.is_file())
+    assert copied == ["chaser.npz", "checkpoint.npz", "heldout/gen1_escapee0.npz"]
+    assert again == entries  # no manifest entry for an unfinished row
