@@ -37,7 +37,11 @@ def test_every_committed_policy_is_in_the_manifest():
     results = ROOT / "docs" / "results"
     manifest = json.loads((results / "manifest.json").read_text())["policies"]
     listed = {e["path"] for e in manifest}
-    on_disk = {str(p.relative_to(ROOT)) for p in results.rglob("*.npz")}
+    # a row folder holding a trainer checkpoint is a study row still training, committed with its
+    # resume state so that the next session continues it (docs/study.md): not a result yet
+    unfinished = {p.parent for p in results.rglob("checkpoint.npz")}
+    on_disk = {str(p.relative_to(ROOT)) for p in results.rglob("*.npz")
+               if not any(folder == p.parent or folder in p.parents for folder in unfinished)}  # fmt: skip
     assert on_disk == listed, f"unlisted: {sorted(on_disk - listed)}; missing: {sorted(listed - on_disk)}"
     keys = {"name", "path", "robot", "trainer", "preset", "command", "env_steps", "wall_clock_s", "machine"}
     for entry in manifest:

@@ -58,8 +58,10 @@ def test_laikago_pool_matches_serial():
 
 @pytest.mark.slow
 def test_killed_pool_worker_does_not_lose_the_evaluation(policy):
-    episodes = 120  # episode by episode (batched=False): batched, they could all end before the kill
-    expected = _returns(evaluate(ENV, policy, ESCAPEES, episodes=episodes, batched=False))
+    # episode by episode (batched=False; batched, they could all end before the kill): 120 of 500
+    # steps take the workers several seconds after their start-up, and the kill comes 1.5 s in
+    episodes, env = 120, {**ENV, "max_steps": 500}
+    expected = _returns(evaluate(env, policy, ESCAPEES, episodes=episodes, batched=False))
     ex = ProcessExecutor(workers=2)
     killed = []
 
@@ -75,7 +77,7 @@ def test_killed_pool_worker_does_not_lose_the_evaluation(policy):
     killer = threading.Thread(target=kill_one_worker)
     killer.start()
     with pytest.warns(UserWarning, match="a worker died"):
-        got = _returns(evaluate(ENV, policy, ESCAPEES, episodes=episodes, executor=ex, batched=False))
+        got = _returns(evaluate(env, policy, ESCAPEES, episodes=episodes, executor=ex, batched=False))
     killer.join()
     ex.close()
     assert killed and ex.restarts >= 1
