@@ -32,3 +32,16 @@ def test_the_fall_cost_charges_the_time_a_fall_cuts_short_in_chase_mode(mode, ex
     assert rules.fall_cost(2.0, 3.0, mode, 10, 4, 0.5) == expected
     np.testing.assert_array_equal(rules.fall_cost(2.0, 3.0, mode, 10, np.array([4, 4]), 0.5), [expected] * 2)
     assert rules.fall_cost(2.0, 0.0, "chase", 10, 4, 0.5) == 2.0
+
+
+def test_a_batch_decides_each_row_as_the_single_episode_rule_does():
+    import itertools
+
+    grid = list(itertools.product([False, True], [False, True], [0.2, 2.9, 3.0, 3.1, float("nan")], [9, 10, 11]))
+    fell, caught, distance, steps = (list(column) for column in zip(*grid))
+    for mode, end_on_catch, escape_distance in itertools.product(("chase", "escape"), (False, True), (None, 3.0)):
+        kw = {"mode": mode, "end_on_catch": end_on_catch, "escape_distance": escape_distance, "max_steps": 10}
+        reasons, escaped = rules.end_of_step(fell, caught, np.array(distance), np.array(steps), **kw)
+        assert list(zip(reasons, escaped.tolist())) == [rules.end_reason(*row, **kw) for row in grid]
+    assert rules.end_reason(True, True, 3.5, 10, mode="chase", end_on_catch=True, escape_distance=3.0,
+                            max_steps=10) == ("chaser fell", True)  # fmt: skip

@@ -1,6 +1,7 @@
-"""The episode's end rules (paper Sec. IV "Environments" and the tests of Sec. V), written once over
-arrays of episodes: the single env applies them to an episode of one, the batched game to N.
-Only comparisons and boolean logic, so a single episode and a batched row decide alike bit for bit.
+"""The episode's end rules (paper Sec. IV "Environments" and the tests of Sec. V), written once for
+one episode (:func:`end_reason`): the single env applies them to its episode, the batched game to
+each row where one may apply (:func:`end_of_step`). Only comparisons and boolean logic, so a single
+episode and a batched row decide alike bit for bit.
 
 Per step, in this order (the first reason that applies is the episode's):
 
@@ -21,30 +22,40 @@ from numpy.typing import ArrayLike
 FELL, CAUGHT, ESCAPED, TIME_LIMIT = "chaser fell", "escapee caught", "escapee escaped", "time limit"
 
 
+def end_reason(fell: bool, caught: bool, distance: float, steps: int, *, mode: str, end_on_catch: bool,
+               escape_distance: float | None, max_steps: int) -> tuple[str | None, bool]:  # fmt: skip
+    """Why one episode ends at this step (``None``: it goes on) and whether it counts as an escape,
+    from this step's ``fell`` (a new fall), ``caught``, ``distance`` and ``steps`` taken: the rules
+    (module docstring), written once, for the single env and for each batched row alike."""
+    reason = FELL if fell and mode == "chase" else None
+    if caught and end_on_catch:
+        reason = reason or CAUGHT
+    escaped = escape_distance is not None and distance > escape_distance
+    if escaped:
+        reason = reason or ESCAPED
+    if steps >= max_steps and reason is None:
+        reason = TIME_LIMIT
+        escaped = escaped or end_on_catch
+    return reason, bool(escaped)
+
+
 def end_of_step(fell: ArrayLike, caught: ArrayLike, distance: ArrayLike, steps: ArrayLike, *, mode: str,
                 end_on_catch: bool, escape_distance: float | None, max_steps: int,
                 ) -> tuple[list[str | None], np.ndarray]:  # fmt: skip
-    """Why each episode ends at this step (``None``: it goes on) and whether it counts as an escape,
-    from this step's ``fell`` (a new fall), ``caught``, ``distance`` and ``steps`` taken (arrays of
-    the episodes stepped)."""
+    """:func:`end_reason` for each of a batch of episodes (arrays of the episodes stepped). Only the
+    rows where a rule may apply (a fall, a catch, a distance beyond the escape distance, the time
+    limit) are decided; for any other row the rules give ``(None, False)``."""
     fell_rows, caught_rows = np.asarray(fell, dtype=bool), np.asarray(caught, dtype=bool)
-    reasons: list[str | None] = [None] * len(caught_rows)
-    if mode == "chase":
-        for i in np.flatnonzero(fell_rows):
-            reasons[i] = FELL
-    if end_on_catch:
-        for i in np.flatnonzero(caught_rows):
-            reasons[i] = reasons[i] or CAUGHT
+    distance_rows, step_rows = np.asarray(distance), np.asarray(steps)
+    maybe = fell_rows | caught_rows | (step_rows >= max_steps)
     if escape_distance is not None:
-        escaped = np.asarray(distance) > escape_distance
-        for i in np.flatnonzero(escaped):
-            reasons[i] = reasons[i] or ESCAPED
-    else:
-        escaped = np.zeros(len(caught_rows), dtype=bool)
-    for i in np.flatnonzero(np.asarray(steps) >= max_steps):
-        if reasons[i] is None:
-            reasons[i] = TIME_LIMIT
-            escaped[i] = escaped[i] or end_on_catch
+        maybe |= distance_rows > escape_distance
+    reasons: list[str | None] = [None] * len(caught_rows)
+    escaped = np.zeros(len(caught_rows), dtype=bool)
+    for i in np.flatnonzero(maybe):
+        reasons[i], escaped[i] = end_reason(bool(fell_rows[i]), bool(caught_rows[i]), float(distance_rows[i]),
+                                            int(step_rows[i]), mode=mode, end_on_catch=end_on_catch,
+                                            escape_distance=escape_distance, max_steps=max_steps)  # fmt: skip
     return reasons, escaped
 
 
@@ -56,4 +67,4 @@ def fall_cost(fall_penalty: float, fall_time_penalty: float, mode: str, max_step
     return fall_penalty
 
 
-__all__ = ["CAUGHT", "ESCAPED", "FELL", "TIME_LIMIT", "end_of_step", "fall_cost"]
+__all__ = ["CAUGHT", "ESCAPED", "FELL", "TIME_LIMIT", "end_of_step", "end_reason", "fall_cost"]

@@ -167,11 +167,11 @@ class ChaseEscapeGame:
         )  # fmt: skip
         self._has_fallen = self._has_fallen or fell
         r_escapee, escapee_terms = escapee_reward(self._d_prev, d)
-        reasons, escapes = rules.end_of_step([fell], [caught], [d], [self.steps], mode=self.mode,
-                                             end_on_catch=self.scenario.end_on_catch,
-                                             escape_distance=self.scenario.escape_distance,
-                                             max_steps=self.max_steps)  # fmt: skip
-        reason, escaped, replaced = reasons[0], bool(escapes[0]), False
+        reason, escaped = rules.end_reason(fell, caught, d, self.steps, mode=self.mode,
+                                           end_on_catch=self.scenario.end_on_catch,
+                                           escape_distance=self.scenario.escape_distance,
+                                           max_steps=self.max_steps)  # fmt: skip
+        replaced = False
         d_next = d
         if caught:
             self.catches += 1
