@@ -59,8 +59,9 @@ class Registry:
         found: dict[str, Factory] = {}
         try:
             eps = metadata.entry_points(group=self.group)
-        except TypeError:  # Python 3.9's entry_points() takes no group
-            eps = metadata.entry_points().get(self.group, [])
+        except TypeError:  # Python 3.9's entry_points() takes no group; it returns a dict of lists, which
+            # the stubs mypy checks against (python_version 3.11) type as the deprecated EntryPoints shim
+            eps = metadata.entry_points().get(self.group, [])  # type: ignore[arg-type]
         for ep in eps:
             if ep.name in self.builtins:
                 self._warn_once(f"entry point {ep.name} = {ep.value} in {self.group!r} reuses a built-in "

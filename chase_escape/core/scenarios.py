@@ -200,7 +200,9 @@ class Sine:
 
 
 ScenarioConfig = Union[Cone, Zigzag, Sine]
-SCENARIOS: dict[str, type] = {cls.name: cls for cls in (StaticZigzag, Cone, Circular, Zigzag, Sine, Learned, Unseen)}
+SCENARIOS: dict[str, type[ScenarioConfig]] = {
+    cls.name: cls for cls in (StaticZigzag, Cone, Circular, Zigzag, Sine, Learned, Unseen)
+}
 
 
 def scenario_config(scenario: str | ScenarioConfig, **overrides: Any) -> ScenarioConfig:

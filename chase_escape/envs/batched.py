@@ -25,18 +25,19 @@ from __future__ import annotations
 import inspect
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from chase_escape.core import rules
 from chase_escape.core.geometry import Pose2D
 from chase_escape.core.keywords import check_game_keywords
 from chase_escape.core.records import CHASER, ESCAPEE
 from chase_escape.core.rewards import check_progress_discount
-from chase_escape.core.scenarios import Sine, scenario_config
+from chase_escape.core.scenarios import Sine, _SinePlan, scenario_config
 from chase_escape.envs.bounds import observation_bounds
-from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, chaser_config
+from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, KinematicConfig, chaser_config
 from chase_escape.robots.unicycle import commanded_twist
 from chase_escape.robots.world import SIM_TIMESTEP
 
@@ -104,7 +105,7 @@ class BatchedGame:
         self.n = 0
 
     # --- episodes ------------------------------------------------------------------------------
-    def reset(self, seeds: Sequence[int], d_mins: Sequence[float] | None = None) -> dict[str, np.ndarray]:
+    def reset(self, seeds: Sequence[int | None], d_mins: ArrayLike | None = None) -> dict[str, np.ndarray]:
         """Start ``len(seeds)`` episodes; returns the first observations ``{agent: (N, dim)}``."""
         n = self.n = len(seeds)
         if n == 0:
@@ -112,32 +113,48 @@ class BatchedGame:
         self.seeds: list[int | None] = [None] * n
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.plans: list[Any] = [None] * n
-        self.d_min = np.full(n, self.default_d_min)
-        for name in ("cx", "cy", "cyaw", "v", "omega", "ex", "ey", "eyaw", "d_prev", "distance", "heading_error",
-                     "amp", "freq", "u"):  # fmt: skip
-            setattr(self, name, np.zeros(n))
-        self.steps = np.zeros(n, dtype=np.int64)
-        self.catches = np.zeros(n, dtype=np.int64)
-        self.active = np.ones(n, dtype=bool)
-        self.caught = np.zeros(n, dtype=bool)
-        self.escaped = np.zeros(n, dtype=bool)
-        self.fallen = np.zeros(n, dtype=bool)  # the agile chaser is down (sticky until reset)
-        self.fall_step = np.full(n, -1)  # the step of the first fall, -1 for none
+        self.d_min: np.ndarray = np.full(n, self.default_d_min)
+        # the state, one float64 row per episode: chaser pose and twist, escapee pose, distances,
+        # and the sine scenario's curve (amplitude, frequency, position along it)
+        self.cx: np.ndarray = np.zeros(n)
+        self.cy: np.ndarray = np.zeros(n)
+        self.cyaw: np.ndarray = np.zeros(n)
+        self.v: np.ndarray = np.zeros(n)
+        self.omega: np.ndarray = np.zeros(n)
+        self.ex: np.ndarray = np.zeros(n)
+        self.ey: np.ndarray = np.zeros(n)
+        self.eyaw: np.ndarray = np.zeros(n)
+        self.d_prev: np.ndarray = np.zeros(n)
+        self.distance: np.ndarray = np.zeros(n)
+        self.heading_error: np.ndarray = np.zeros(n)
+        self.amp: np.ndarray = np.zeros(n)
+        self.freq: np.ndarray = np.zeros(n)
+        self.u: np.ndarray = np.zeros(n)
+        self.steps: np.ndarray = np.zeros(n, dtype=np.int64)
+        self.catches: np.ndarray = np.zeros(n, dtype=np.int64)
+        self.active: np.ndarray = np.ones(n, dtype=bool)
+        self.caught: np.ndarray = np.zeros(n, dtype=bool)
+        self.escaped: np.ndarray = np.zeros(n, dtype=bool)
+        self.fallen: np.ndarray = np.zeros(n, dtype=bool)  # the agile chaser is down (sticky until reset)
+        self.fall_step: np.ndarray = np.full(n, -1)  # the step of the first fall, -1 for none
         self.end_reason: list[str | None] = [None] * n
         self.restart(np.arange(n), seeds, d_mins)
         return self.observations()
 
-    def restart(self, rows: Sequence[int], seeds: Sequence[int | None], d_mins: Sequence[float] | None = None) -> None:
+    def restart(self, rows: ArrayLike, seeds: Sequence[int | None], d_mins: ArrayLike | None = None) -> None:
         """Start new episodes in ``rows`` (seeded ``seeds``), the other rows untouched (autoreset)."""
         rows = np.asarray(rows, dtype=np.int64)
         start = Pose2D(0.0, 0.0, 0.0)
         for k, i in enumerate(rows):
-            seed = None if seeds[k] is None else int(seeds[k])
-            self.seeds[i], self.rngs[i] = seed, np.random.default_rng(seed)
-            self.plans[i] = plan = self.scenario.begin(self.rngs[i], start)
+            seed_k = seeds[k]
+            seed = None if seed_k is None else int(seed_k)
+            rng = np.random.default_rng(seed)
+            self.seeds[i], self.rngs[i] = seed, rng
+            self.plans[i] = plan = self.scenario.begin(rng, start)
             self.ex[i], self.ey[i], self.eyaw[i] = plan.place(start)
             if isinstance(self.scenario, Sine):  # the scripted target's curve, as arrays
-                self.amp[i], self.freq[i], self.u[i] = plan.amplitude, plan.frequency, plan.u
+                sine = cast(_SinePlan, plan)
+                self.amp[i], self.freq[i], self.u[i] = sine.amplitude, sine.frequency, sine.u
         self.d_min[rows] = self.default_d_min if d_mins is None else np.asarray(d_mins, dtype=np.float64)
         for name in ("cx", "cy", "cyaw", "v", "omega"):
             getattr(self, name)[rows] = 0.0
@@ -161,7 +178,7 @@ class BatchedGame:
         a = np.asarray(chaser_actions, dtype=np.float64)
         act = self.active.copy()  # the episodes this step advances (self.active changes below)
         everyone = bool(act.all())  # the common case: no np.where needed to freeze finished rows
-        c = self.chaser_config
+        c = cast(KinematicConfig, self.chaser_config)  # __init__ refuses the other chasers
         v_cmd, omega_cmd = commanded_twist(c, a)
         if not everyone:
             v_cmd, omega_cmd = np.where(act, v_cmd, self.v), np.where(act, omega_cmd, self.omega)
@@ -236,9 +253,9 @@ class BatchedGame:
         self.d_prev = keep(d_next, self.d_prev)
         self.distance, self.heading_error = keep(d, self.distance), keep(heading_error, self.heading_error)
         self.caught, self.escaped = keep(caught, self.caught), keep(escaped, self.escaped)
-        for i, reason in ended.items():
-            self.end_reason[i] = reason
-            self.active[i] = False
+        for row, reason in ended.items():
+            self.end_reason[row] = reason
+            self.active[row] = False
         if everyone:
             return {CHASER: r_chaser, ESCAPEE: r_escapee}
         return {CHASER: np.where(act, r_chaser, 0.0), ESCAPEE: np.where(act, r_escapee, 0.0)}
@@ -248,7 +265,8 @@ class BatchedGame:
         """``{CHASER: (N, 5), ESCAPEE: (N, 3)}`` float32, as the single env's observations."""
         half = 0.5 * self.cyaw
         z, w = np.sin(half), np.cos(half)  # the chaser's yaw quaternion (0, 0, z, w)
-        dx, dy, dz = self.ex - self.cx, self.ey - self.cy, self.escapee_config.height - self.chaser_config.height
+        chaser_height = cast(KinematicConfig, self.chaser_config).height
+        dx, dy, dz = self.ex - self.cx, self.ey - self.cy, self.escapee_config.height - chaser_height
         # geometry.world_to_body with x = y = 0: its rotation's rows, the exactly-zero terms left out
         zz, wz = z * z, w * z
         r00 = 1 - 2 * zz
@@ -299,7 +317,7 @@ class BatchedGame:
 
     def _sine_move(self, dt: float, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``scenarios._SinePlan.move`` on arrays (the chaser starts at the origin facing +x)."""
-        cfg = self.scenario
+        cfg = cast(Sine, self.scenario)
         off = self.u - cfg.start_ahead
         slope = self.amp * self.freq * np.cos(self.freq * off)
         self.u = np.where(act, self.u + cfg.speed * dt / np.sqrt(1.0 + slope * slope), self.u)

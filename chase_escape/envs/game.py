@@ -24,7 +24,7 @@ from chase_escape.core import rules
 from chase_escape.core.geometry import Pose2D, wrap_angle
 from chase_escape.core.keywords import MODES
 from chase_escape.core.rewards import chaser_reward, check_progress_discount, escapee_reward
-from chase_escape.core.scenarios import ScenarioConfig
+from chase_escape.core.scenarios import Plan, ScenarioConfig
 from chase_escape.robots import DotBot, DotBotConfig
 from chase_escape.robots.world import SIM_TIMESTEP, SPHERE, World
 
@@ -105,6 +105,8 @@ class ChaseEscapeGame:
         visuals: load the robot's visual meshes (needed only to render).
     """
 
+    _plan: Plan | None  # the scenario's placement plan, None until the first reset
+
     def __init__(
         self,
         chaser: Any,
@@ -153,8 +155,8 @@ class ChaseEscapeGame:
         self.world.restore(park_body=self.chaser.park())
         self.chaser.reset()
         start = self.chaser.pose2d()
-        self._plan = self.scenario.begin(rng, start)
-        self.escapee.pose = self._plan.place(start)
+        self._plan = plan = self.scenario.begin(rng, start)
+        self.escapee.pose = plan.place(start)
         self.steps = 0
         self.catches = 0
         self._has_fallen = False
@@ -174,6 +176,7 @@ class ChaseEscapeGame:
             if acts:
                 self.escapee.step(v, omega, dt)
             else:
+                assert self._plan is not None  # set by reset
                 self.escapee.pose = self._plan.move(self.escapee.pose, dt)
         self.steps += 1
 
@@ -200,6 +203,7 @@ class ChaseEscapeGame:
         if caught:
             self.catches += 1
             if not self.scenario.end_on_catch:  # re-place; the next step's progress starts from the new distance
+                assert self._plan is not None  # set by reset
                 self.escapee.pose = self._plan.place(pose)
                 d_next = self.distance(pose)
                 replaced = True

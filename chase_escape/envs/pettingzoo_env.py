@@ -78,7 +78,7 @@ class ChaseEscapeEnv(ParallelEnv):
         max_cycles: PettingZoo's name for ``max_steps`` (its ``max_cycles_test``); give one of the two.
     """
 
-    metadata = {
+    metadata: dict[str, Any] = {
         "name": "chase_escape_v0",
         # rgb_array first: PettingZoo's render_test makes a human env, then one env per mode while
         # the first is still alive, and PyBullet allows one GUI per process
@@ -170,7 +170,8 @@ class ChaseEscapeEnv(ParallelEnv):
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
         # Other keys are ignored, as Gymnasium envs do (PettingZoo's own tests pass one of their own).
-        d_min = self.default_d_min if "d_min" not in (options or {}) else check_d_min(options["d_min"])
+        opts = options or {}
+        d_min = self.default_d_min if "d_min" not in opts else check_d_min(opts["d_min"])
         first = self.game.reset(self._rng, d_min)
         self.agents = self.possible_agents[:]
         self._ended = None

@@ -175,6 +175,7 @@ class Actor:
         def expire(signum: int, frame: Any) -> None:
             raise TimeoutError(f"escapee {self.name!r}: act() did not return within {self.timeout:g} s")
 
+        assert self.timeout is not None  # act() times only a policy with a timeout
         previous = signal.signal(signal.SIGALRM, expire)
         signal.setitimer(signal.ITIMER_REAL, self.timeout)
         try:

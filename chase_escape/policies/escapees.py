@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 
@@ -207,5 +207,5 @@ BUILTIN_ESCAPEES: dict[str, Callable[..., Any]] = {
     "flee": FleeEscapee,
     "circle": CircleEscapee,
 }
-TRUSTED_ESCAPEES = (*BUILTIN_ESCAPEES.values(), MLPEscapee)
+TRUSTED_ESCAPEES = cast("tuple[type, ...]", (*BUILTIN_ESCAPEES.values(), MLPEscapee))  # the built-ins are classes
 ESCAPEES = Registry("escapee", ENTRY_POINT_GROUP, BUILTIN_ESCAPEES)

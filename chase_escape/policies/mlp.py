@@ -153,6 +153,7 @@ class MLPPolicy:
         """Action(s) for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``."""
         x = np.asarray(obs, dtype=np.float64)
         if self.obs_mean is not None:
+            assert self.obs_std is not None  # set together with obs_mean (set_normalizer)
             x = (x - self.obs_mean) / self.obs_std
         for w, b in self.layers[:-1]:
             x = np.tanh(x @ w + b)
@@ -168,15 +169,16 @@ class MLPPolicy:
                 "obs_mean": self.obs_mean, "obs_std": self.obs_std}  # fmt: skip
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(state["obs_dim"], state["act_dim"], state["hidden"], state["params"], state["metadata"],
-                      state.get("output", "tanh"), state.get("obs_mean"), state.get("obs_std"))  # fmt: skip
+        type(self).__init__(self, state["obs_dim"], state["act_dim"], state["hidden"], state["params"],
+                            state["metadata"], state.get("output", "tanh"), state.get("obs_mean"),
+                            state.get("obs_std"))  # fmt: skip
 
     def save(self, path: str | Path, **metadata: Any) -> Path:
         """Write ``path`` (``.npz``) atomically, with ``metadata`` merged into the policy's own."""
         meta = {**self.metadata, **metadata}
         header = {"format": FORMAT_VERSION, "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                   "hidden": list(self.hidden), "output": self.output, "metadata": meta}  # fmt: skip
-        arrays = {"params": self._flat, "header": np.array(json.dumps(header))}
+        arrays: dict[str, Any] = {"params": self._flat, "header": np.array(json.dumps(header))}
         if self.obs_mean is not None:
             arrays.update(obs_mean=self.obs_mean, obs_std=self.obs_std)
         buf = io.BytesIO()

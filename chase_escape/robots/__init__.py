@@ -12,10 +12,10 @@ from typing import Any, Union
 from chase_escape.robots.agile import Agile, AgileConfig
 from chase_escape.robots.dotbot import DotBot, DotBotConfig, unicycle_step
 from chase_escape.robots.laikago import Laikago, LaikagoConfig
-from chase_escape.robots.unicycle import Unicycle, UnicycleConfig
+from chase_escape.robots.unicycle import KinematicConfig, Unicycle, UnicycleConfig
 
 ChaserConfig = Union[LaikagoConfig, UnicycleConfig, AgileConfig]
-CHASERS: dict[str, type] = {"laikago": LaikagoConfig, "unicycle": UnicycleConfig, "agile": AgileConfig}
+CHASERS: dict[str, type[ChaserConfig]] = {"laikago": LaikagoConfig, "unicycle": UnicycleConfig, "agile": AgileConfig}
 #: the chasers without physics: the batched game (chase_escape.envs.batched) steps them as arrays
 KINEMATIC_CHASERS = (UnicycleConfig, AgileConfig)
 
@@ -48,10 +48,14 @@ def policy_chaser(robot: str, metadata: dict[str, Any]) -> str | ChaserConfig:
 
 
 #: each chaser config's robot class (its dimensions and mirror maps are class-level)
-ROBOT_CLASSES: dict[type, type] = {LaikagoConfig: Laikago, UnicycleConfig: Unicycle, AgileConfig: Agile}
+ROBOT_CLASSES: dict[type, type[Laikago] | type[Unicycle]] = {
+    LaikagoConfig: Laikago,
+    UnicycleConfig: Unicycle,
+    AgileConfig: Agile,
+}
 
 
-def robot_class(chaser: str | ChaserConfig) -> type:
+def robot_class(chaser: str | ChaserConfig) -> type[Laikago] | type[Unicycle]:
     """The robot class a chaser name or config builds, without building a world for it."""
     return ROBOT_CLASSES[type(chaser_config(chaser))]
 
@@ -71,6 +75,7 @@ __all__ = [
     "ChaserConfig",
     "DotBot",
     "DotBotConfig",
+    "KinematicConfig",
     "Laikago",
     "LaikagoConfig",
     "Unicycle",

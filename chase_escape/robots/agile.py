@@ -76,6 +76,7 @@ class Agile(Unicycle):
     """The agile chaser (see the module docstring); state ``x, y, yaw, v, omega, fallen``."""
 
     state_dim = 6
+    config: AgileConfig
 
     def reset(self) -> None:
         super().reset()

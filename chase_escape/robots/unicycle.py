@@ -12,6 +12,7 @@ Action ``a`` in ``[-1, 1]^2``: ``v = max_speed (a0 + 1) / 2`` in ``[0, max_speed
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pybullet as p
@@ -19,6 +20,18 @@ import pybullet as p
 from chase_escape.core.geometry import Pose2D, world_to_body
 from chase_escape.robots.dotbot import unicycle_step
 from chase_escape.robots.world import World
+
+
+class KinematicConfig(Protocol):
+    """What the unicycle's command map and body read of a kinematic chaser's config
+    (:class:`UnicycleConfig`, and :class:`chase_escape.robots.agile.AgileConfig`)."""
+
+    @property
+    def max_speed(self) -> float: ...
+    @property
+    def max_turn_rate(self) -> float: ...
+    @property
+    def height(self) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -38,7 +51,7 @@ class UnicycleConfig:
         return Unicycle(world, self)
 
 
-def commanded_twist(config: UnicycleConfig, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def commanded_twist(config: KinematicConfig, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The twist ``(v, omega)`` that normalised action(s) ``(..., 2)`` command: ``v = max_speed (a0 + 1) / 2``
     (forward only), ``omega = max_turn_rate a1``; the one command map of the single env, the batched
     game and the symmetry term."""
@@ -53,7 +66,7 @@ class Unicycle:
     own_obs_dim = 2
     state_dim = 5  # x, y, yaw, v, omega
 
-    def __init__(self, world: World, config: UnicycleConfig) -> None:
+    def __init__(self, world: World, config: KinematicConfig) -> None:
         self.world = world
         self.config = config
         self.marker = world.add_marker(p.GEOM_BOX, (0.1, 0.3, 0.9, 1), halfExtents=(0.3, 0.15, 0.1))

@@ -60,7 +60,9 @@ class World:
         self.plane = p.loadURDF("plane.urdf", physicsClientId=cid)
         self._snapshot: int | None = None
 
-    def add_marker(self, shape: int, rgba: tuple[float, float, float, float], **shape_kwargs: float) -> int:
+    def add_marker(
+        self, shape: int, rgba: tuple[float, float, float, float], **shape_kwargs: float | tuple[float, ...]
+    ) -> int:
         """Add a visual-only body (no collision, no mass) used to show kinematic robots."""
         visual = p.createVisualShape(shape, rgbaColor=rgba, physicsClientId=self.client, **shape_kwargs)
         return p.createMultiBody(

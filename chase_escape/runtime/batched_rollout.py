@@ -54,8 +54,9 @@ class _StackedMLP:
     def __init__(self, policies: Sequence[Any]) -> None:
         first = policies[0]
         self.output, self.obs_dim = first.output, first.obs_dim
-        index: dict[tuple, int] = {}
-        distinct, group = [], np.empty(len(policies), dtype=np.int64)
+        index: dict[tuple | None, int] = {}
+        distinct: list[Any] = []
+        group = np.empty(len(policies), dtype=np.int64)
         for i, p in enumerate(policies):
             key = _weights_key(p)
             if key not in index:
@@ -158,7 +159,7 @@ def rollout_batch(
     env_kwargs: dict[str, Any],
     chasers: Sequence[Any],
     escapees: Sequence[Any],
-    seeds: Sequence[int],
+    seeds: Sequence[int | None],
     options: Sequence[dict[str, Any] | None] | None = None,
     symmetry_weight: float = 0.0,
     obs_stats: bool = False,
@@ -187,7 +188,7 @@ def _weights_key(spec: Any) -> tuple | None:
     for anything that is not a batched MLP."""
     from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
 
-    policy = spec.policy if isinstance(spec, NamedEscapee) else spec
+    policy: Any = spec.policy if isinstance(spec, NamedEscapee) else spec
     policy = policy.policy if isinstance(policy, MLPEscapee) else policy
     if _mlp_key(policy) is None:
         return None
@@ -201,7 +202,9 @@ def _batches(chasers: Sequence[Any], escapees: Sequence[Any], max_batch: int | N
     n = len(chasers)
     if max_batch is None and max_weight_sets is None:
         return [slice(0, n)]
-    parts, start, seen = [], 0, set()
+    parts: list[slice] = []
+    start = 0
+    seen: set[tuple] = set()
     for i in range(n):
         own = {k for k in (_weights_key(chasers[i]), _weights_key(escapees[i])) if k is not None}
         keys = own - seen

@@ -142,7 +142,8 @@ def rollout(
     for tr in play(env, chaser, e_actor, seed, options, symmetry_weight):
         if obs_stats:  # the observations the policy acted on
             o = np.asarray(tr.obs[CHASER], dtype=np.float64)
-            obs_sum, obs_sq = (o.copy(), o * o) if obs_sum is None else (obs_sum + o, obs_sq + o * o)
+            # (obs_sum and obs_sq are set together: one is None exactly when the other is)
+            obs_sum, obs_sq = (o.copy(), o * o) if obs_sum is None or obs_sq is None else (obs_sum + o, obs_sq + o * o)
         n += 1
         info = tr.infos[CHASER]
         returns[CHASER] += tr.rewards[CHASER]
@@ -179,5 +180,5 @@ def rollout(
         mean_heading_error=sums[2] / m,
         escapee=e_actor.name,
         trajectory={k: np.asarray(v) for k, v in traj.items()} if record else None,
-        obs_stats=(n, obs_sum, obs_sq) if obs_stats and n else None,
+        obs_stats=(n, obs_sum, obs_sq) if obs_stats and n and obs_sum is not None and obs_sq is not None else None,
     )
