@@ -12,9 +12,12 @@ import importlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .base import Algorithm, RunError
+
+if TYPE_CHECKING:
+    from .config import ConfigMixin
 
 #: Per family, where its trainer and config classes live ("module:attr", imported when first used).
 _FAMILIES = {
@@ -38,7 +41,7 @@ class AlgorithmSpec:
     def trainer_class(self) -> type:
         return _load(_FAMILIES[self.family][0])
 
-    def config_class(self) -> type:
+    def config_class(self) -> type[ConfigMixin]:
         return _load(_FAMILIES[self.family][1])
 
     def presets(self) -> dict[str, Any]:

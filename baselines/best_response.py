@@ -57,7 +57,7 @@ PRESETS = {"study": BestResponseConfig(), "smoke": BestResponseConfig(escapees=2
                                                                         test_episodes=10)}  # fmt: skip
 
 
-def _escapee(params: np.ndarray, cfg: BestResponseConfig, k: int) -> MLPPolicy:
+def _escapee(params: np.ndarray | None, cfg: BestResponseConfig, k: int) -> MLPPolicy:
     meta = {"robot": "dotbot", "role": "escapee", "d_min": cfg.d_min, "best_response": k}
     output = "tanh_forward" if cfg.forward else "tanh"
     return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, cfg.hidden, params, meta, output)

@@ -44,11 +44,12 @@ class CheckpointError(ValueError):
 
 def encode(tree: Any) -> bytes:
     """``tree`` as the bytes of one ``.npz`` (arrays as members, the rest as JSON)."""
-    arrays: dict[str, np.ndarray] = {}
+    arrays: dict[str, Any] = {}  # numeric arrays (Any: np.savez's **kwds would also match allow_pickle)
     body = {"format": FORMAT, "version": VERSION, "state": _pack(tree, arrays)}
     buf = io.BytesIO()
     text = json.dumps(body, allow_nan=True).encode()
-    np.savez(buf, **{_TREE: np.frombuffer(text, dtype=np.uint8)}, **arrays)
+    head: dict[str, Any] = {_TREE: np.frombuffer(text, dtype=np.uint8)}
+    np.savez(buf, **head, **arrays)
     return buf.getvalue()
 
 

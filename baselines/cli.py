@@ -35,6 +35,7 @@ import os
 import signal
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from chase_escape import parallel_env, record_episode
 from chase_escape.core.keywords import EXECUTORS
@@ -260,7 +261,7 @@ def positive_int(text: str) -> int:
 class _Parser(argparse.ArgumentParser):
     """Usage mistakes as the CLI's other errors: one line, exit status 2, before any work."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"chase-escape: error: {message} (see {self.prog} --help)\n")
 
 

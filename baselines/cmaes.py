@@ -10,6 +10,7 @@ CMA costs seconds per iteration and its covariance learning rates (~4e-8) learn 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import cma
 import numpy as np
@@ -124,7 +125,7 @@ def _is_leaf(value: object) -> bool:
     return type(value) is list and all(_is_leaf(v) and not isinstance(v, list) for v in value)
 
 
-def _numeric_leaves(obj: object, path: list[str], out: list, seen: set[int]) -> None:
+def _numeric_leaves(obj: Any, path: list[str], out: list, seen: set[int]) -> None:
     """Append ``[path, value]`` for every numeric leaf under ``obj``; a path step is ``".name"`` (an
     attribute of a pycma object) or ``"[key"`` (a dict item)."""
     if id(obj) in seen:
@@ -141,7 +142,7 @@ def _numeric_leaves(obj: object, path: list[str], out: list, seen: set[int]) -> 
             _numeric_leaves(value, [*path, step], out, seen)
 
 
-def _write_leaf(root: object, path: list[str], value: object) -> None:
+def _write_leaf(root: Any, path: list[str], value: object) -> None:
     def bad() -> ValueError:
         return ValueError(f"not a CMA-ES state entry: {''.join(map(str, path))}")
 

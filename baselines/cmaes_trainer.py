@@ -148,6 +148,7 @@ class CMAESTrainer:
         """A chaser of the configured class (``params=None``: all zeros)."""
         c = self.cfg
         meta = {**c.robot_metadata(), "role": "chaser", "d_min": c.d_min, "algo": self.algo}
+        policy: MLPPolicy | GaitPolicy
         if c.policy in ("gait", "foot-gait"):
             # the foot trot's joint angles are in action units: the same scale as the robot's
             generator = FootTrotGenerator(action_scale=c.action_scale) if c.policy == "foot-gait" else TrotGenerator()
@@ -160,7 +161,7 @@ class CMAESTrainer:
             policy.set_normalizer(rms.mean, rms.std)
         return policy
 
-    def escapee_policy(self, params: np.ndarray, d_min: float, generation: int) -> MLPPolicy:
+    def escapee_policy(self, params: np.ndarray | None, d_min: float, generation: int) -> MLPPolicy:
         meta = {"robot": "dotbot", "role": "escapee", "d_min": d_min, "generation": generation}
         output = "tanh_forward" if self.cfg.escapee_forward else "tanh"
         return MLPPolicy(DotBot.obs_dim, DotBot.action_dim, self.cfg.hidden, params, meta, output)
@@ -339,6 +340,7 @@ class CMAESTrainer:
     def _finish_stage(self, stage: Stage) -> None:
         s = self.state
         if stage.kind == "chase":
+            assert s.chaser_cma is not None  # made by the stage's first iteration
             s.chaser_params = s.chaser_cma.mean
             s.chaser_cma = None
             policy = self.chaser_policy()

@@ -14,9 +14,12 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, get_args, get_origin, get_type_hints
+from typing import TYPE_CHECKING, Any, get_args, get_origin, get_type_hints
 
 from chase_escape.core.keywords import check_executor
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 
 def _f(default: Any, help: str) -> Any:
@@ -26,7 +29,7 @@ def _f(default: Any, help: str) -> Any:
 class ConfigMixin:
     """JSON round trip, ``--set`` overrides and help for the trainer config dataclasses."""
 
-    def to_json(self) -> str:
+    def to_json(self: DataclassInstance) -> str:
         return json.dumps(dataclasses.asdict(self), indent=1)
 
     @classmethod
@@ -38,7 +41,7 @@ class ConfigMixin:
                 data[k] = tuple(v)
         return cls(**data)
 
-    def override(self, assignments: list[str]):
+    def override(self: DataclassInstance, assignments: list[str]):
         """Apply ``FIELD=VALUE`` strings, parsed by each field's type."""
         hints = get_type_hints(type(self))
         names = {f.name for f in fields(self)}
@@ -64,7 +67,7 @@ class ConfigMixin:
                 raise ValueError(f"{name}: expected a positive finite number, got {v!r}")
 
     @classmethod
-    def help_text(cls) -> str:
+    def help_text(cls: type[DataclassInstance]) -> str:
         return "\n".join(f"  {f.name} = {f.default!r}: {f.metadata['help']}" for f in fields(cls))
 
 

@@ -18,6 +18,7 @@ import hashlib
 import io
 import itertools
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -55,7 +56,7 @@ def run_trial(job: tuple[str, str, list[str], str]) -> dict[str, Any]:
     try:
         trainer.train()
         # every trainer's rows share the eval/ names (run_folder): the last evaluation is the result
-        last = next((r for r in reversed(trainer.state.log) if EVAL_KEY in r), {})
+        last: dict[str, Any] = next((r for r in reversed(trainer.state.log) if EVAL_KEY in r), {})
         row = {"job": [algo, preset, list(assignments)], "point": dict(a.split("=", 1) for a in assignments),
                "metrics": {k: v for k, v in last.items() if k.startswith("eval/")}, "run": str(run_dir)}  # fmt: skip
     finally:
@@ -69,7 +70,7 @@ def grid_search(
     grid: dict[str, list[str]],
     out: str | Path,
     executor: Any,
-    base: list[str] = (),
+    base: Sequence[str] = (),
     preset: str | None = None,
 ) -> list[dict[str, Any]]:
     out = Path(out)

@@ -83,7 +83,7 @@ class MATD3Config(EnvConfig):
         )  # fmt: skip
 
 
-MADDPG_SETTINGS = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
+MADDPG_SETTINGS: dict[str, Any] = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
 
 
 @dataclass

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import copy
 import io
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -153,11 +153,11 @@ class MATD3:
 class NoisyActor:
     """Behaviour policy for ``play``: the actor plus Gaussian noise, clipped to [-1, 1]."""
 
-    def __init__(self, actor: nn.Module, noise: float, rng: np.random.Generator, random_actions: bool) -> None:
+    def __init__(self, actor: nn.Sequential, noise: float, rng: np.random.Generator, random_actions: bool) -> None:
         self.actor, self.noise, self.rng, self.random_actions = actor, noise, rng, random_actions
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        dim = self.actor[-2].out_features
+        dim = cast(nn.Linear, self.actor[-2]).out_features  # the last Linear, before the output tanh
         if self.random_actions:
             return self.rng.uniform(-1.0, 1.0, dim)
         with torch.no_grad():

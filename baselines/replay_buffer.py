@@ -30,7 +30,7 @@ class ReplayBuffer:
             prev = (self.pos - 1) % self.capacity
             for a in AGENTS:
                 self.data[f"next_act_{a}"][prev] = t.actions[a]
-        row = {"state": t.state, "next_state": t.next_state, "done": float(t.terminations[CHASER])}
+        row: dict[str, Any] = {"state": t.state, "next_state": t.next_state, "done": float(t.terminations[CHASER])}
         for a in AGENTS:
             row |= {f"obs_{a}": t.obs[a], f"next_obs_{a}": t.next_obs[a], f"act_{a}": t.actions[a],
                     f"next_act_{a}": t.actions[a], f"rew_{a}": t.rewards[a]}  # fmt: skip

@@ -36,6 +36,7 @@ def evaluate_run(run_dir: str | Path, episodes: int = 20, executor: Any = None, 
     if not chaser.exists():
         raise RunError(f"{run_dir}: no chaser.npz yet (a run writes it at its first checkpoint or stop)")
     chaser_spec = f"mlp:{chaser}"
+    jobs: list[tuple[str, dict[str, Any], str | list[str] | None, float]]  # (name, env, escapees, symmetry)
     if spec.family == "cmaes":
         sets = {"ensemble": ["static", *run_escapees(run_dir, "ensemble")], "heldout": run_escapees(run_dir, "heldout")}
         jobs = [(name, cfg.env_kwargs("learned", "chase"), escapees, cfg.symmetry_weight)

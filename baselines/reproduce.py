@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +49,7 @@ ROBOT_PRESETS = {"agile": "agile", "laikago": "small"}
 ACTOR_CRITIC_REPEAT = 10
 
 
-def cmaes_config(robot: str, budget_scale: float = 1.0, overrides: list[str] = (), seed: int = 0) -> Any:
+def cmaes_config(robot: str, budget_scale: float = 1.0, overrides: Sequence[str] = (), seed: int = 0) -> Any:
     """The config every CMA-ES row trains with: the robot's preset with ``overrides``, then its chase
     and escape iterations scaled by ``budget_scale`` (an overridden budget is scaled too)."""
     if robot not in ROBOT_PRESETS:
@@ -106,7 +107,7 @@ def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
         trainer.close()
 
 
-def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, overrides: list[str] = (),
+def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, overrides: Sequence[str] = (),
               seed: int = 0, actor_critic_episodes: dict[str, int] | None = None) -> dict[str, Any]:  # fmt: skip
     """Train every row that has not finished yet (module docstring); returns ``reproduce.json``.
     ``actor_critic_episodes`` (``{"maddpg": n, ...}``) gives those rows a budget in episodes instead of
@@ -180,7 +181,7 @@ def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any =
 
 
 def reproduce(out: str | Path, robot: str = "agile", episodes: int = 100, budget_scale: float = 1.0,
-              overrides: list[str] = (), seed: int = 0) -> str:  # fmt: skip
+              overrides: Sequence[str] = (), seed: int = 0) -> str:  # fmt: skip
     """:func:`train_all`, then :func:`run_tables` on the pool executor; the printed report."""
     from chase_escape.runtime.executors import make_executor
 

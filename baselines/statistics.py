@@ -12,9 +12,10 @@ beside today's pandas / arch releases (``arch 7.2``: ``deprecate_kwarg() missing
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import stats
 
 REPS = 2000
@@ -30,7 +31,7 @@ def mean(scores: np.ndarray) -> float:
     return float(np.mean(scores))
 
 
-def _columns(scores: np.ndarray) -> list[np.ndarray]:
+def _columns(scores: ArrayLike) -> list[np.ndarray]:
     scores = np.asarray(scores, dtype=np.float64)
     if scores.ndim == 1:
         scores = scores[:, None]
@@ -39,7 +40,7 @@ def _columns(scores: np.ndarray) -> list[np.ndarray]:
     return [scores[:, t] for t in range(scores.shape[1])]
 
 
-def interval(scores: np.ndarray, statistic: Callable[[np.ndarray], float], seed: int = 0,
+def interval(scores: ArrayLike, statistic: Callable[[np.ndarray], float], seed: int = 0,
              reps: int = REPS) -> tuple[float, float, float]:  # fmt: skip
     """``(point, low, high)``: ``statistic`` of the matrix and its stratified bootstrap interval."""
     columns = _columns(scores)
@@ -59,7 +60,7 @@ def _improvement(x_cols: list[np.ndarray], y_cols: list[np.ndarray]) -> float:
     return float(np.mean(out))
 
 
-def probability_of_improvement(x: np.ndarray, y: np.ndarray, seed: int = 0,
+def probability_of_improvement(x: ArrayLike, y: ArrayLike, seed: int = 0,
                                reps: int = REPS) -> tuple[float, float, float]:  # fmt: skip
     """``(P(X > Y), low, high)`` for two rows' ``(runs, tasks)`` matrices (runs may differ in number,
     tasks must match), each row's runs resampled on their own within each task."""
@@ -74,7 +75,7 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray, seed: int = 0,
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-def summary_table(rows: dict[str, np.ndarray], reference: str, seed: int = 0, reps: int = REPS) -> list[dict]:
+def summary_table(rows: Mapping[str, ArrayLike], reference: str, seed: int = 0, reps: int = REPS) -> list[dict]:
     """One dict per row: runs, mean and IQM with their intervals, and ``P(reference > row)`` with its
     interval for every other row."""
     out = []

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -113,8 +114,8 @@ def evaluate_pooled(entry: paper_tables.ChaserEntry, robot: str, heldout: dict[i
     return paper_tables.unseen_test([entry], pooled, episodes, executor, robot)["rows"][entry.label]
 
 
-def run_study(out: str | Path, robot: str = "agile", seeds: list[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
-              overrides: list[str] = (), episodes: int = 100, best_response: str | BestResponseConfig = "study",
+def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
+              overrides: Sequence[str] = (), episodes: int = 100, best_response: str | BestResponseConfig = "study",
               workers: int = 2) -> str:  # fmt: skip
     """Per seed: train every row (resuming), then test each chaser on what its own seed gives; then
     unseen catch on the pooled held-out sets of ``seeds``; then the aggregate. Every result is a
