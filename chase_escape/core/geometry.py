@@ -1,13 +1,22 @@
 """Planar poses and frame changes shared by the robots, the scenarios and the env.
 
 Everything here is plain ``math`` on floats: these run every control step, where numpy's
-per-call overhead on 2- and 3-vectors would dominate.
+per-call overhead on 2- and 3-vectors would dominate. The formulas the batched game also needs
+(:func:`wrap_angle`, :func:`unicycle_advance`) are written once over a math namespace ``xp``:
+:data:`SCALAR` (the ``math`` functions, on floats: the single env) or ``numpy`` (on arrays of
+episodes: the batched game), so each path evaluates the same expression with its own functions
+and keeps its results to the bit.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from types import SimpleNamespace
+from typing import Any, NamedTuple
+
+#: numpy's names for what the shared formulas call, on Python floats
+SCALAR: Any = SimpleNamespace(cos=math.cos, sin=math.sin, exp=math.exp, minimum=min, maximum=max,
+                             where=lambda condition, a, b: a if condition else b)  # fmt: skip
 
 
 class Pose2D(NamedTuple):
@@ -18,9 +27,15 @@ class Pose2D(NamedTuple):
     yaw: float
 
 
-def wrap_angle(angle: float) -> float:
-    """Wrap an angle to ``[-pi, pi)``."""
+def wrap_angle(angle: Any) -> Any:
+    """Wrap an angle (or an array of them) to ``[-pi, pi)``."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def unicycle_advance(x: Any, y: Any, yaw: Any, v: Any, omega: Any, dt: float, xp: Any = SCALAR) -> tuple[Any, Any, Any]:
+    """One explicit-Euler step of the unicycle model (the paper's dot-bot equations), on floats
+    (``xp=SCALAR``) or arrays (``xp=numpy``): the new ``(x, y, yaw)``."""
+    return x + v * xp.cos(yaw) * dt, y + v * xp.sin(yaw) * dt, wrap_angle(yaw + omega * dt)
 
 
 def yaw_from_quaternion(q: tuple[float, float, float, float]) -> float:

@@ -28,7 +28,9 @@ Escapee: ``r = d_t - d_{t-1}``. Distances are horizontal, base to dot-bot.
 
 from __future__ import annotations
 
-import math
+from typing import Any
+
+from chase_escape.core.geometry import SCALAR
 
 #: the reward terms each agent's step ``info`` carries by name (zeros in the ``reset`` infos, so that
 #: clients that build their specs from reset, such as TorchRL, see every key)
@@ -43,6 +45,14 @@ def check_progress_discount(value: str) -> str:
     if value not in PROGRESS_DISCOUNTS:
         raise ValueError(f"progress_discount: expected one of {PROGRESS_DISCOUNTS}, got {value!r}")
     return value
+
+
+def progress_term(gain: Any, heading_error: Any, progress_discount: str, xp: Any = SCALAR) -> Any:
+    """Eq. 1's progress term ``e^-|theta| (d_{t-1} - d_t)`` (``"gains"``: a loss, ``gain < 0``,
+    counts in full), on floats (``xp=SCALAR``: the single env) or arrays (``xp=numpy``: the
+    batched game)."""
+    discounted = xp.exp(-abs(heading_error)) * gain
+    return xp.where(gain < 0, gain, discounted) if progress_discount == "gains" else discounted
 
 
 def chaser_reward(
@@ -62,7 +72,7 @@ def chaser_reward(
     "reward_fall"})``. ``progress_discount="gains"``: a distance loss is not discounted."""
     gain = d_prev - d
     terms = {
-        "reward_progress": gain if progress_discount == "gains" and gain < 0 else math.exp(-abs(heading_error)) * gain,
+        "reward_progress": progress_term(gain, heading_error, progress_discount),
         "reward_catch": catch_bonus if caught else 0.0,
         "reward_pose": -pose_weight * pose_deviation,
         "reward_fall": -fall_penalty if fell else 0.0,

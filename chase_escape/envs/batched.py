@@ -30,21 +30,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from chase_escape.core import rules
-from chase_escape.core.geometry import Pose2D
+from chase_escape.core.geometry import Pose2D, unicycle_advance, wrap_angle
 from chase_escape.core.keywords import GAME_KEYWORDS, GameKeywords
 from chase_escape.core.records import CHASER, ESCAPEE
+from chase_escape.core.rewards import progress_term
 from chase_escape.core.scenarios import Sine, _SinePlan
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, KinematicConfig, chaser_config
+from chase_escape.robots.agile import bounded_twist, tips_over
 from chase_escape.robots.unicycle import commanded_twist
 from chase_escape.robots.world import SIM_TIMESTEP
-
-TWO_PI = 2.0 * math.pi
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """``geometry.wrap_angle`` on arrays (the same expression)."""
-    return (angle + math.pi) % TWO_PI - math.pi
 
 
 def is_batchable(env_kwargs: dict[str, Any]) -> bool:
@@ -174,13 +169,12 @@ class BatchedGame:
         for _ in range(self.action_repeat):
             if self.agile:  # robots.agile.Agile.sim_step on arrays
                 v, omega, fallen, moving = self._agile_twist(v, omega, v_cmd, omega_cmd, fallen, act, dt)
-                cx = np.where(moving, cx + v * np.cos(cyaw) * dt, cx)
-                cy = np.where(moving, cy + v * np.sin(cyaw) * dt, cy)
-                cyaw = np.where(moving, _wrap(cyaw + omega * dt), cyaw)
+                nx, ny, nyaw = unicycle_advance(cx, cy, cyaw, v, omega, dt, np)
+                cx, cy, cyaw = np.where(moving, nx, cx), np.where(moving, ny, cy), np.where(moving, nyaw, cyaw)
             else:
-                cx, cy, cyaw = cx + v * np.cos(cyaw) * dt, cy + v * np.sin(cyaw) * dt, _wrap(cyaw + omega * dt)
+                cx, cy, cyaw = unicycle_advance(cx, cy, cyaw, v, omega, dt, np)
             if acts:
-                ex, ey, eyaw = ex + ev * np.cos(eyaw) * dt, ey + ev * np.sin(eyaw) * dt, _wrap(eyaw + ew * dt)
+                ex, ey, eyaw = unicycle_advance(ex, ey, eyaw, ev, ew, dt, np)
             elif isinstance(self.scenario, Sine):
                 ex, ey, eyaw = self._sine_move(dt, act)
 
@@ -203,9 +197,7 @@ class BatchedGame:
         if not everyone:
             caught &= act
         gain = self.d_prev - d
-        progress = np.exp(-np.abs(heading_error)) * gain
-        if self.progress_discount == "gains":  # a loss counts in full (chase_escape.core.rewards)
-            progress = np.where(gain < 0, gain, progress)
+        progress = progress_term(gain, heading_error, self.progress_discount, np)
         catch = np.where(caught, self.catch_bonus, 0.0)
         pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
         fall_cost = rules.fall_cost(self.fall_penalty, self.fall_time_penalty, self.mode, self.max_steps, self.steps,
@@ -260,7 +252,11 @@ class BatchedGame:
         c, s = np.cos(self.eyaw), np.sin(self.eyaw)
         qx, qy = self.cx - self.ex, self.cy - self.ey
         escapee = np.empty((self.n, 3), dtype=np.float32)
-        escapee[:, 0], escapee[:, 1], escapee[:, 2] = c * qx + s * qy, -s * qx + c * qy, _wrap(self.cyaw - self.eyaw)
+        escapee[:, 0], escapee[:, 1], escapee[:, 2] = (
+            c * qx + s * qy,
+            -s * qx + c * qy,
+            wrap_angle(self.cyaw - self.eyaw),
+        )
         return {CHASER: chaser, ESCAPEE: escapee}
 
     def info(self, i: int) -> dict[str, Any]:
@@ -283,19 +279,17 @@ class BatchedGame:
     def _agile_twist(self, v, omega, v_cmd, omega_cmd, fallen, act, dt):
         """One simulation step of the agile chaser's twist: acceleration bounds, then the tip-over
         rule (``robots.agile``); returns ``(v, omega, fallen, moving)``."""
-        c = self.chaser_config
-        dv, dw = c.max_accel * dt, c.max_turn_accel * dt
+        c = cast(AgileConfig, self.chaser_config)
         up = act & ~fallen
-        v_new = v + np.minimum(np.maximum(v_cmd - v, -dv), dv)
-        w_new = omega + np.minimum(np.maximum(omega_cmd - omega, -dw), dw)
-        tips = up & (np.abs(v_new * w_new) > c.tip_lateral_accel)
+        v_new, w_new = bounded_twist(v, omega, v_cmd, omega_cmd, c, dt, np)
+        tips = up & tips_over(v_new, w_new, c)
         moving = up & ~tips
         v = np.where(moving, v_new, np.where(tips, 0.0, v))
         omega = np.where(moving, w_new, np.where(tips, 0.0, omega))
         return v, omega, fallen | tips, moving
 
     def _heading_error(self) -> np.ndarray:
-        return _wrap(np.arctan2(self.ey - self.cy, self.ex - self.cx) - self.cyaw)
+        return wrap_angle(np.arctan2(self.ey - self.cy, self.ex - self.cx) - self.cyaw)
 
     def _sine_move(self, dt: float, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``scenarios._SinePlan.move`` on arrays (the chaser starts at the origin facing +x)."""
@@ -309,10 +303,9 @@ class BatchedGame:
         # local_to_planar from the start pose (0, 0, 0): cos 0 = 1, sin 0 = 0, term for term
         x_w = 0.0 + 1.0 * self.u - 0.0 * y
         y_w = 0.0 + 0.0 * self.u + 1.0 * y
-        return x_w, y_w, _wrap(0.0 + np.arctan(slope))
+        return x_w, y_w, wrap_angle(0.0 + np.arctan(slope))
 
 
-#: the env keywords a BatchedGame takes (render options are not among them)
 def _check_batch_actions(agent: str, actions: np.ndarray, active: np.ndarray, n: int, dim: int) -> np.ndarray:
     """The env's action rule on a batch: real, shape ``(n, dim)``, finite; clipped to [-1, 1]."""
     arr = np.asarray(actions)

@@ -22,9 +22,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from chase_escape.core.geometry import SCALAR
 from chase_escape.robots.dotbot import unicycle_step
 from chase_escape.robots.unicycle import Unicycle
 from chase_escape.robots.world import World
@@ -59,16 +61,23 @@ class AgileConfig:
         return Agile(world, self)
 
 
+def bounded_twist(v: Any, omega: Any, v_cmd: Any, omega_cmd: Any, cfg: AgileConfig, dt: float,
+                  xp: Any = SCALAR) -> tuple[Any, Any]:  # fmt: skip
+    """The twist after one step of ``dt`` toward the command ``(v_cmd, omega_cmd)`` under the
+    acceleration bounds, on floats (``xp=SCALAR``) or arrays (``xp=numpy``)."""
+    dv_max, dw_max = cfg.max_accel * dt, cfg.max_turn_accel * dt
+    return (v + xp.minimum(xp.maximum(v_cmd - v, -dv_max), dv_max),
+            omega + xp.minimum(xp.maximum(omega_cmd - omega, -dw_max), dw_max))  # fmt: skip
+
+
 def agile_twist(v: float, omega: float, command: np.ndarray, cfg: AgileConfig, dt: float) -> tuple[float, float]:
     """The twist after one step of ``dt`` toward ``command = (v*, omega*)`` under the acceleration bounds."""
-    dv_max, dw_max = cfg.max_accel * dt, cfg.max_turn_accel * dt
-    v = v + min(max(float(command[0]) - v, -dv_max), dv_max)
-    omega = omega + min(max(float(command[1]) - omega, -dw_max), dw_max)
-    return v, omega
+    return bounded_twist(v, omega, float(command[0]), float(command[1]), cfg, dt)
 
 
-def tips_over(v: float, omega: float, cfg: AgileConfig) -> bool:
-    """The tip-over rule: lateral acceleration ``|v omega|`` strictly above the limit."""
+def tips_over(v: Any, omega: Any, cfg: AgileConfig) -> Any:
+    """The tip-over rule: lateral acceleration ``|v omega|`` strictly above the limit (on floats
+    or arrays)."""
     return abs(v * omega) > cfg.tip_lateral_accel
 
 

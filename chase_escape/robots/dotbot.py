@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from chase_escape.core.geometry import Pose2D, wrap_angle
+from chase_escape.core.geometry import Pose2D, unicycle_advance, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -29,11 +29,7 @@ class DotBotConfig:
 
 def unicycle_step(pose: Pose2D, v: float, omega: float, dt: float) -> Pose2D:
     """One explicit-Euler step of the unicycle model (the paper's dot-bot equations)."""
-    return Pose2D(
-        pose.x + v * math.cos(pose.yaw) * dt,
-        pose.y + v * math.sin(pose.yaw) * dt,
-        wrap_angle(pose.yaw + omega * dt),
-    )
+    return Pose2D(*unicycle_advance(pose.x, pose.y, pose.yaw, v, omega, dt))
 
 
 class DotBot:
