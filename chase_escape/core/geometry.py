@@ -15,7 +15,8 @@ from types import SimpleNamespace
 from typing import Any, NamedTuple
 
 #: numpy's names for what the shared formulas call, on Python floats
-SCALAR: Any = SimpleNamespace(cos=math.cos, sin=math.sin, exp=math.exp, minimum=min, maximum=max,
+SCALAR: Any = SimpleNamespace(cos=math.cos, sin=math.sin, exp=math.exp, sqrt=math.sqrt, arctan=math.atan, minimum=min,
+                             maximum=max,
                              where=lambda condition, a, b: a if condition else b)  # fmt: skip
 
 
@@ -69,6 +70,27 @@ def world_to_body(q: tuple[float, float, float, float], d: tuple[float, float, f
         r01 * dx + r11 * dy + r21 * dz,
         r02 * dx + r12 * dy + r22 * dz,
     )
+
+
+def yaw_frame_vector(yaw: Any, dx: Any, dy: Any, dz: Any, xp: Any = SCALAR) -> tuple[Any, Any, Any]:
+    """A world vector in the frame of a body turned by ``yaw`` about z: :func:`world_to_body` with
+    the yaw quaternion ``(0, 0, sin(yaw / 2), cos(yaw / 2))``, its exactly-zero terms left out (the
+    kinematic chasers' observation of the target, on floats or arrays of episodes)."""
+    half = 0.5 * yaw
+    z, w = xp.sin(half), xp.cos(half)
+    zz, wz = z * z, w * z
+    r00 = 1 - 2 * zz
+    return r00 * dx + 2 * wz * dy, 2 * -wz * dx + r00 * dy, dz
+
+
+def planar_offset(origin_x: Any, origin_y: Any, origin_yaw: Any, x: Any, y: Any, yaw: Any,
+                  xp: Any = SCALAR) -> tuple[Any, Any, Any]:  # fmt: skip
+    """The pose ``(x, y, yaw)`` seen from the planar frame of ``(origin_x, origin_y, origin_yaw)``:
+    local x, local y and the relative heading (the dot-bot's observation of the chaser, on floats
+    or arrays of episodes)."""
+    dx, dy = x - origin_x, y - origin_y
+    c, s = xp.cos(origin_yaw), xp.sin(origin_yaw)
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - origin_yaw)
 
 
 def planar_to_local(origin: Pose2D, x: float, y: float) -> tuple[float, float]:

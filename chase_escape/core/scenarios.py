@@ -35,7 +35,7 @@ from typing import Any, ClassVar, Protocol, Union
 
 import numpy as np
 
-from chase_escape.core.geometry import Pose2D, local_to_planar, wrap_angle
+from chase_escape.core.geometry import SCALAR, Pose2D, local_to_planar, wrap_angle
 
 
 class Plan(Protocol):
@@ -96,21 +96,33 @@ class _SinePlan:
         self.u = cfg.start_ahead  # x along the curve, in the start frame
 
     def _pose(self) -> Pose2D:
-        a, w, u = self.amplitude, self.frequency, self.u
-        off = u - self.cfg.start_ahead
-        x, y = local_to_planar(self.start, u, a * math.sin(w * off))
-        slope = a * w * math.cos(w * off)
-        return Pose2D(x, y, wrap_angle(self.start.yaw + math.atan(slope)))
+        return Pose2D(*sine_pose(self.u, self.amplitude, self.frequency, self.cfg, self.start))
 
     def place(self, chaser: Pose2D) -> Pose2D:
         return self._pose()
 
     def move(self, pose: Pose2D, dt: float) -> Pose2D:
-        # Arc-length speed v: dx = v dt / sqrt(1 + y'(x)^2).
-        off = self.u - self.cfg.start_ahead
-        slope = self.amplitude * self.frequency * math.cos(self.frequency * off)
-        self.u += self.cfg.speed * dt / math.sqrt(1.0 + slope * slope)
+        self.u = sine_advance(self.u, self.amplitude, self.frequency, self.cfg, dt)
         return self._pose()
+
+
+def sine_advance(u: Any, amplitude: Any, frequency: Any, cfg: Sine, dt: float, xp: Any = SCALAR) -> Any:
+    """The sine target's curve parameter (x in the start frame) after ``dt`` at arc-length speed
+    ``cfg.speed``: ``dx = v dt / sqrt(1 + y'(x)^2)``; on floats (``xp=SCALAR``) or arrays (``xp=numpy``)."""
+    off = u - cfg.start_ahead
+    slope = amplitude * frequency * xp.cos(frequency * off)
+    return u + cfg.speed * dt / xp.sqrt(1.0 + slope * slope)
+
+
+def sine_pose(
+    u: Any, amplitude: Any, frequency: Any, cfg: Sine, start: Pose2D, xp: Any = SCALAR
+) -> tuple[Any, Any, Any]:
+    """The target's world ``(x, y, yaw)`` at curve parameter ``u``: on ``y = A sin(w (x - start_ahead))``
+    in the start frame, heading along the curve."""
+    off = u - cfg.start_ahead
+    x, y = local_to_planar(start, u, amplitude * xp.sin(frequency * off))
+    slope = amplitude * frequency * xp.cos(frequency * off)
+    return x, y, wrap_angle(start.yaw + xp.arctan(slope))
 
 
 @dataclass(frozen=True)

@@ -30,11 +30,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from chase_escape.core import rules
-from chase_escape.core.geometry import Pose2D, unicycle_advance, wrap_angle
+from chase_escape.core.geometry import Pose2D, planar_offset, unicycle_advance, wrap_angle, yaw_frame_vector
 from chase_escape.core.keywords import GAME_KEYWORDS, GameKeywords
 from chase_escape.core.records import CHASER, ESCAPEE
 from chase_escape.core.rewards import progress_term
-from chase_escape.core.scenarios import Sine, _SinePlan
+from chase_escape.core.scenarios import Sine, _SinePlan, sine_advance, sine_pose
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, KinematicConfig, chaser_config
 from chase_escape.robots.agile import bounded_twist, tips_over
@@ -121,7 +121,7 @@ class BatchedGame:
     def restart(self, rows: ArrayLike, seeds: Sequence[int | None], d_mins: ArrayLike | None = None) -> None:
         """Start new episodes in ``rows`` (seeded ``seeds``), the other rows untouched (autoreset)."""
         rows = np.asarray(rows, dtype=np.int64)
-        start = Pose2D(0.0, 0.0, 0.0)
+        start = _ORIGIN
         for k, i in enumerate(rows):
             seed_k = seeds[k]
             seed = None if seed_k is None else int(seed_k)
@@ -237,26 +237,14 @@ class BatchedGame:
     # --- views -------------------------------------------------------------------------------------
     def observations(self) -> dict[str, np.ndarray]:
         """``{CHASER: (N, 5), ESCAPEE: (N, 3)}`` float32, as the single env's observations."""
-        half = 0.5 * self.cyaw
-        z, w = np.sin(half), np.cos(half)  # the chaser's yaw quaternion (0, 0, z, w)
         chaser_height = cast(KinematicConfig, self.chaser_config).height
         dx, dy, dz = self.ex - self.cx, self.ey - self.cy, self.escapee_config.height - chaser_height
-        # geometry.world_to_body with x = y = 0: its rotation's rows, the exactly-zero terms left out
-        zz, wz = z * z, w * z
-        r00 = 1 - 2 * zz
         chaser = np.empty((self.n, 5), dtype=np.float32)
         chaser[:, 0], chaser[:, 1] = self.v, self.omega
-        chaser[:, 2] = r00 * dx + 2 * wz * dy
-        chaser[:, 3] = 2 * -wz * dx + r00 * dy
-        chaser[:, 4] = dz
-        c, s = np.cos(self.eyaw), np.sin(self.eyaw)
-        qx, qy = self.cx - self.ex, self.cy - self.ey
+        chaser[:, 2], chaser[:, 3], chaser[:, 4] = yaw_frame_vector(self.cyaw, dx, dy, dz, np)
         escapee = np.empty((self.n, 3), dtype=np.float32)
-        escapee[:, 0], escapee[:, 1], escapee[:, 2] = (
-            c * qx + s * qy,
-            -s * qx + c * qy,
-            wrap_angle(self.cyaw - self.eyaw),
-        )
+        escapee[:, 0], escapee[:, 1], escapee[:, 2] = planar_offset(self.ex, self.ey, self.eyaw, self.cx, self.cy,
+                                                                    self.cyaw, np)  # fmt: skip
         return {CHASER: chaser, ESCAPEE: escapee}
 
     def info(self, i: int) -> dict[str, Any]:
@@ -292,18 +280,13 @@ class BatchedGame:
         return wrap_angle(np.arctan2(self.ey - self.cy, self.ex - self.cx) - self.cyaw)
 
     def _sine_move(self, dt: float, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``scenarios._SinePlan.move`` on arrays (the chaser starts at the origin facing +x)."""
+        """``scenarios._SinePlan.move`` on arrays (every episode starts at the origin facing +x)."""
         cfg = cast(Sine, self.scenario)
-        off = self.u - cfg.start_ahead
-        slope = self.amp * self.freq * np.cos(self.freq * off)
-        self.u = np.where(act, self.u + cfg.speed * dt / np.sqrt(1.0 + slope * slope), self.u)
-        off = self.u - cfg.start_ahead
-        y = self.amp * np.sin(self.freq * off)
-        slope = self.amp * self.freq * np.cos(self.freq * off)
-        # local_to_planar from the start pose (0, 0, 0): cos 0 = 1, sin 0 = 0, term for term
-        x_w = 0.0 + 1.0 * self.u - 0.0 * y
-        y_w = 0.0 + 0.0 * self.u + 1.0 * y
-        return x_w, y_w, wrap_angle(0.0 + np.arctan(slope))
+        self.u = np.where(act, sine_advance(self.u, self.amp, self.freq, cfg, dt, np), self.u)
+        return sine_pose(self.u, self.amp, self.freq, cfg, _ORIGIN, np)
+
+
+_ORIGIN = Pose2D(0.0, 0.0, 0.0)  # where every batched episode starts (BatchedGame.restart)
 
 
 def _check_batch_actions(agent: str, actions: np.ndarray, active: np.ndarray, n: int, dim: int) -> np.ndarray:

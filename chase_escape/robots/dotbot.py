@@ -8,10 +8,9 @@ state exactly as the paper's equations (explicit Euler, heading updated after th
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from chase_escape.core.geometry import Pose2D, unicycle_advance, wrap_angle
+from chase_escape.core.geometry import Pose2D, planar_offset, unicycle_advance
 
 
 @dataclass(frozen=True)
@@ -52,6 +51,4 @@ class DotBot:
     def observation(self, chaser: Pose2D) -> tuple[float, float, float]:
         """Chaser base (x, y) in the dot-bot's planar frame and the chaser's heading relative to its own."""
         e = self.pose
-        dx, dy = chaser.x - e.x, chaser.y - e.y
-        c, s = math.cos(e.yaw), math.sin(e.yaw)
-        return c * dx + s * dy, -s * dx + c * dy, wrap_angle(chaser.yaw - e.yaw)
+        return planar_offset(e.x, e.y, e.yaw, chaser.x, chaser.y, chaser.yaw)

@@ -17,7 +17,7 @@ from typing import Protocol
 import numpy as np
 import pybullet as p
 
-from chase_escape.core.geometry import Pose2D, world_to_body
+from chase_escape.core.geometry import Pose2D, yaw_frame_vector
 from chase_escape.robots.dotbot import unicycle_step
 from chase_escape.robots.world import World
 
@@ -101,9 +101,8 @@ class Unicycle:
 
     def observation(self, target: tuple[float, float, float]) -> np.ndarray:
         x, y, yaw = self.pose
-        half = 0.5 * yaw
-        q = (0.0, 0.0, np.sin(half), np.cos(half))
-        local = world_to_body(q, (target[0] - x, target[1] - y, target[2] - self.config.height))
+        # numpy's sin / cos on the float, as the batched game's on its arrays
+        local = yaw_frame_vector(yaw, target[0] - x, target[1] - y, target[2] - self.config.height, np)
         return np.array((self.v, self.omega, *local), dtype=np.float32)
 
     def pose_deviation(self, command: np.ndarray) -> float:
