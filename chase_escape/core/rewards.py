@@ -56,32 +56,34 @@ def progress_term(gain: Any, heading_error: Any, progress_discount: str, xp: Any
 
 
 def chaser_reward(
-    d_prev: float,
-    d: float,
-    heading_error: float,
-    caught: bool,
-    pose_deviation: float,
+    d_prev: Any,
+    d: Any,
+    heading_error: Any,
+    caught: Any,
+    pose_deviation: Any,
     catch_bonus: float,
     pose_weight: float,
-    fell: bool = False,
-    fall_penalty: float = 0.0,
+    fell: Any = False,
+    fall_penalty: Any = 0.0,
     progress_discount: str = "paper",
-) -> tuple[float, dict[str, float]]:
+    xp: Any = SCALAR,
+) -> tuple[Any, dict[str, Any]]:
     """Eq. 1 without the symmetry term, plus the optional fall term (``fell``: the chaser falls at
     this step for the first time): ``(total, {"reward_progress", "reward_catch", "reward_pose",
-    "reward_fall"})``. ``progress_discount="gains"``: a distance loss is not discounted."""
+    "reward_fall"})``. ``progress_discount="gains"``: a distance loss is not discounted. On one
+    episode's floats (``xp=SCALAR``) or arrays of episodes (``xp=numpy``)."""
     gain = d_prev - d
     terms = {
-        "reward_progress": progress_term(gain, heading_error, progress_discount),
-        "reward_catch": catch_bonus if caught else 0.0,
+        "reward_progress": progress_term(gain, heading_error, progress_discount, xp),
+        "reward_catch": xp.where(caught, catch_bonus, 0.0),
         "reward_pose": -pose_weight * pose_deviation,
-        "reward_fall": -fall_penalty if fell else 0.0,
+        "reward_fall": xp.where(fell, -fall_penalty, 0.0),
     }
     total = terms["reward_progress"] + terms["reward_catch"] + terms["reward_pose"] + terms["reward_fall"]
     return total, terms
 
 
-def escapee_reward(d_prev: float, d: float) -> tuple[float, dict[str, float]]:
-    """``d_t - d_{t-1}``: ``(total, {"reward_distance"})``."""
+def escapee_reward(d_prev: Any, d: Any) -> tuple[Any, dict[str, Any]]:
+    """``d_t - d_{t-1}``: ``(total, {"reward_distance"})`` (floats or arrays)."""
     r = d - d_prev
     return r, {"reward_distance": r}

@@ -33,7 +33,7 @@ from chase_escape.core import rules
 from chase_escape.core.geometry import Pose2D, planar_offset, unicycle_advance, wrap_angle, yaw_frame_vector
 from chase_escape.core.keywords import GAME_KEYWORDS, GameKeywords
 from chase_escape.core.records import CHASER, ESCAPEE
-from chase_escape.core.rewards import progress_term
+from chase_escape.core.rewards import chaser_reward, escapee_reward
 from chase_escape.core.scenarios import Sine, _SinePlan, sine_advance, sine_pose
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, KinematicConfig, chaser_config
@@ -196,16 +196,12 @@ class BatchedGame:
         caught = d <= self.d_min
         if not everyone:
             caught &= act
-        gain = self.d_prev - d
-        progress = progress_term(gain, heading_error, self.progress_discount, np)
-        catch = np.where(caught, self.catch_bonus, 0.0)
-        pose = -self.pose_weight * 0.0  # a kinematic chaser has no reference pose
         fall_cost = rules.fall_cost(self.fall_penalty, self.fall_time_penalty, self.mode, self.max_steps, self.steps,
                                     self.dt)  # fmt: skip
-        r_chaser = progress + catch + pose
-        if self.agile:
-            r_chaser = r_chaser + np.where(first_fall, -fall_cost, 0.0)
-        r_escapee = d - self.d_prev
+        # a kinematic chaser has no reference pose: the pose term's deviation is 0
+        r_chaser, _ = chaser_reward(self.d_prev, d, heading_error, caught, 0.0, self.catch_bonus, self.pose_weight,
+                                    first_fall, fall_cost, self.progress_discount, np)  # fmt: skip
+        r_escapee, _ = escapee_reward(self.d_prev, d)
         d_next = d.copy()
         # the end rules on the rows this step advanced (finished rows keep their state)
         rows = np.arange(self.n) if everyone else np.flatnonzero(act)
