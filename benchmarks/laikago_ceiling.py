@@ -6,10 +6,12 @@ target 50 m ahead, farther than any chaser runs in an episode, so Eq. 1's progre
 forward speed; ``cmaes-straight``), resumable; then its mean (the CMA mean's policy, as every
 trainer saves) runs ``--episodes`` seeded episodes of ``straight`` with poses recorded. Printed per
 episode and in total: forward speed over the episode (displacement along the start heading / time
-to the episode's end or fall), the best 1-s window, the fall rate. Also printed: the Laikago model's
-numbers that bound its speed, beside the paper's where the paper gives them.
+to the episode's end or fall), the best 1-s window, the fall rate and how often the PD torque sits
+at the model's clip (``LaikagoConfig.max_torque``); ``--probe-max-torque`` reruns the trained
+policy with another clip, which says whether the clip binds. Also printed: the Laikago model's
+numbers that bound its speed (the paper states Kp = 180 and Kd = 8 only).
 
-    python benchmarks/laikago_ceiling.py --out runs/laikago_ceiling --iterations 150 \
+    python benchmarks/laikago_ceiling.py --out runs/laikago_ceiling --iterations 150 --probe-max-torque 1e6 \
         --json docs/experiments/laikago_ceiling/result.json
 """
 
@@ -49,15 +51,27 @@ def train(out: Path, iterations: int, seed: int, workers: int) -> tuple[object, 
         trainer.close()
 
 
-def measure(cfg, policy_path: Path, episodes: int) -> dict:
-    """Forward speed, best 1-s window and falls over ``episodes`` seeded ``straight`` episodes."""
-    env = ChaseEscapeEnv(**cfg.env_kwargs("straight", "chase"))
+def measure(cfg, policy_path: Path, episodes: int, max_torque: float | None = None) -> dict:
+    """Forward speed, best 1-s window, falls and torque saturation over ``episodes`` seeded
+    ``straight`` episodes; ``max_torque``: the same policy with another torque clip (a probe of
+    whether the clip binds; the policy was trained with the default)."""
+    kw = cfg.env_kwargs("straight", "chase")
+    if max_torque is not None:
+        kw["chaser"] = LaikagoConfig(max_torque=max_torque)
+    env = ChaseEscapeEnv(**kw)
     policy = load_policy(policy_path)
     window = max(1, round(1.0 / env.dt))
+    clip = LaikagoConfig.max_torque
     rows = []
     try:
         for seed in range(10_000, 10_000 + episodes):
-            ep = rollout(env, policy, seed=seed, record=True)
+            at_clip = []
+
+            def count(tr, env=env, at_clip=at_clip):  # the PD torques the next step starts from
+                tau = env.chaser.pd_torques(env.chaser.desired_angles(np.asarray(tr.actions["chaser_0"])))
+                at_clip.append(float(np.mean(np.abs(tau) >= clip - 1e-9)))
+
+            ep = rollout(env, policy, seed=seed, record=True, on_step=count)
             poses = ep.trajectory["chaser_pose"]  # (steps, 3): x, y, yaw after each step
             heading = poses[0, 2]
             forward = (poses[:, 0] - poses[0, 0]) * math.cos(heading) + (poses[:, 1] - poses[0, 1]) * math.sin(heading)
@@ -67,7 +81,8 @@ def measure(cfg, policy_path: Path, episodes: int) -> dict:
                        default=math.nan)  # fmt: skip
             rows.append({"seed": seed, "fell": ep.fall_step is not None, "seconds": round(seconds, 3),
                          "forward_m": round(float(forward[end]), 3), "speed": round(float(forward[end]) / seconds, 3),
-                         "best_1s_speed": round(float(best), 3)})  # fmt: skip
+                         "best_1s_speed": round(float(best), 3),
+                         "torque_at_clip": round(float(np.mean(at_clip[: end + 1])), 4)})  # fmt: skip
     finally:
         env.close()
     upright = [r for r in rows if not r["fell"]]
@@ -78,6 +93,7 @@ def measure(cfg, policy_path: Path, episodes: int) -> dict:
         "mean_speed_upright": float(np.mean([r["speed"] for r in upright])) if upright else math.nan,
         "best_episode_speed_upright": max((r["speed"] for r in upright), default=math.nan),
         "best_1s_speed_upright": max((r["best_1s_speed"] for r in upright), default=math.nan),
+        "torque_at_clip": float(np.mean([r["torque_at_clip"] for r in rows])),
     }
 
 
@@ -95,6 +111,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=Path, help="also write the result here")
+    ap.add_argument("--probe-max-torque", type=float, help="also run the trained policy with this torque clip")
     args = ap.parse_args()
     t0 = time.perf_counter()
     cfg, train_seconds = train(args.out, args.iterations, args.seed, args.workers)
@@ -103,15 +120,21 @@ def main() -> None:
               "train_seconds": train_seconds, "config": json.loads(cfg.to_json()),
               **measure(cfg, args.out / "chaser.npz", args.episodes),
               "model": model_numbers(), "paper_speeds": PAPER_SPEEDS}  # fmt: skip
+    if args.probe_max_torque:
+        result["probe"] = {"max_torque": args.probe_max_torque,
+                           **measure(cfg, args.out / "chaser.npz", args.episodes, args.probe_max_torque)}  # fmt: skip
     for r in result["episodes"]:
         print(
             f"seed {r['seed']}: {'FELL' if r['fell'] else 'upright'} after {r['seconds']:.2f} s, "
             f"{r['forward_m']:.2f} m forward, {r['speed']:.2f} m/s, best 1 s {r['best_1s_speed']:.2f} m/s"
         )
-    print(f"falls {100 * result['fall_rate']:.0f} %; upright episodes: mean {result['mean_speed_upright']:.2f} m/s, "
-          f"best {result['best_episode_speed_upright']:.2f} m/s, best 1-s window {result['best_1s_speed_upright']:.2f} "
-          f"m/s; the paper's chasers 2.40-2.46 m/s; model {result['model']} "
-          f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
+    for name, r in (("trained", result), ("probe", result.get("probe"))):
+        if r is None:
+            continue
+        print(f"{name}: falls {100 * r['fall_rate']:.0f} %; upright episodes: mean {r['mean_speed_upright']:.2f} m/s, "
+              f"best {r['best_episode_speed_upright']:.2f} m/s, best 1-s window {r['best_1s_speed_upright']:.2f} m/s; "
+              f"PD torque at the clip {100 * r['torque_at_clip']:.1f} % of joint-steps")  # fmt: skip
+    print(f"the paper's chasers 2.40-2.46 m/s; model {result['model']} ({time.perf_counter() - t0:.0f} s)")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=1))
