@@ -67,6 +67,7 @@ _LAZY = {
             "play",
             "rollout",
         ),
+        "core.keywords": ("GameKeywords",),
         "core.scenarios": (
             "SCENARIOS",
             "Circular",
@@ -142,6 +143,7 @@ __all__ = [
     "FunctionPolicy",
     "Policy",
     "Evaluation",
+    "GameKeywords",
     "LaikagoConfig",
     "Learned",
     "GaitPolicy",

@@ -36,8 +36,8 @@ class GameKeywords:
     Args:
         chaser: ``"laikago"``, ``"unicycle"``, ``"agile"`` or a robot config (``LaikagoConfig`` /
             ``UnicycleConfig`` / ``AgileConfig``); resolved by the env, which builds the robot.
-        scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"zigzag"``, ``"sine"``,
-            ``"learned"`` or a scenario config (:mod:`chase_escape.core.scenarios`).
+        scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"straight"``, ``"zigzag"``,
+            ``"sine"``, ``"learned"``, ``"unseen"`` or a scenario config (:mod:`chase_escape.core.scenarios`).
         mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
         max_steps: episode length in **env steps**; ``None`` takes the scenario's (2000, sine 10000).
             One env step is ``0.002 * action_repeat`` s, so the paper's 2000-step "4 s" episode is
@@ -112,10 +112,6 @@ class GameKeywords:
     def episode_steps(self) -> int:
         """``max_steps``, or the scenario's length where it is ``None``."""
         return self.max_steps if self.max_steps is not None else self.scenario.max_steps
-
-    def as_dict(self) -> dict[str, Any]:
-        """The fields by name (not copied: configs are frozen)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 #: the game's keyword names, in :class:`GameKeywords`' order
