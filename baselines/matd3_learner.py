@@ -129,7 +129,8 @@ class MATD3:
             with torch.no_grad():
                 y = self.td_target(agent, batch, next_actions)
             x = torch.cat([batch["state"], batch[f"act_{CHASER}"], batch[f"act_{ESCAPEE}"]], dim=1)
-            critic_loss = sum(((c(x) - y) ** 2).mean() for c in nets.critics)
+            # one critic (MADDPG) or two (MATD3); sum() starts from the int 0, hence the cast
+            critic_loss = cast(torch.Tensor, sum(((c(x) - y) ** 2).mean() for c in nets.critics))
             nets.critic_opt.zero_grad()
             critic_loss.backward()
             nets.critic_opt.step()

@@ -130,6 +130,17 @@ def test_every_api_of_the_game_refuses_what_parallel_env_refuses_with_the_same_m
         assert (str(other.value), type(other.value)) == (str(single.value), type(single.value)), name
 
 
+def test_the_dotbot_keyword_is_refused_alike_where_escapee_names_the_dotbot():
+    """``escapee`` is the dot-bot's config for the game; ``ChaserEnv`` / ``ChaserVectorEnv`` take
+    ``escapee`` as the opponent policy instead (docs/env.md), so they are left out here."""
+    message = "escapee: expected a DotBotConfig or None, got 'fast'"
+    for name, build in _apis("agile").items():
+        if name.startswith("Chaser"):
+            continue
+        with pytest.raises(TypeError, match=message):
+            build(escapee="fast")
+
+
 @pytest.mark.parametrize("bad, message", BAD_KEYWORDS[:-1])  # the trainer picks the mode itself
 def test_the_trainer_configs_refuse_the_env_keywords_the_env_refuses_with_the_same_message(bad, message):
     from chase_escape_baselines.config import CMAESConfig

@@ -36,7 +36,7 @@ from chase_escape.core.records import CHASER, ESCAPEE
 from chase_escape.core.rewards import chaser_reward, escapee_reward
 from chase_escape.core.scenarios import Sine, _SinePlan, sine_advance, sine_pose
 from chase_escape.envs.bounds import observation_bounds
-from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, DotBotConfig, KinematicConfig, chaser_config
+from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, KinematicConfig, chaser_config, dotbot_config
 from chase_escape.robots.agile import bounded_twist, tips_over
 from chase_escape.robots.unicycle import commanded_twist
 from chase_escape.robots.world import SIM_TIMESTEP
@@ -78,7 +78,7 @@ class BatchedGame:
         self.progress_discount = game.progress_discount
         self.action_repeat = game.action_repeat
         self.dt = SIM_TIMESTEP * self.action_repeat
-        self.escapee_config = game.escapee if game.escapee is not None else DotBotConfig()
+        self.escapee_config = dotbot_config(game.escapee)
         self.n = 0
 
     # --- episodes ------------------------------------------------------------------------------

@@ -25,7 +25,7 @@ from chase_escape.core.geometry import Pose2D, wrap_angle
 from chase_escape.core.keywords import GameKeywords
 from chase_escape.core.rewards import chaser_reward, escapee_reward
 from chase_escape.core.scenarios import Plan
-from chase_escape.robots import DotBot, DotBotConfig
+from chase_escape.robots import DotBot, dotbot_config
 from chase_escape.robots.world import SIM_TIMESTEP, SPHERE, World
 
 #: Why an episode ended (``GameStep.end_reason``); ``None`` while it goes on.
@@ -110,7 +110,7 @@ class ChaseEscapeGame:
         self.progress_discount = keywords.progress_discount
         self.action_repeat = keywords.action_repeat
         self.dt = SIM_TIMESTEP * self.action_repeat
-        escapee = keywords.escapee if keywords.escapee is not None else DotBotConfig()
+        escapee = dotbot_config(keywords.escapee)
         self.world = World(gui=gui, num_solver_iterations=keywords.num_solver_iterations)
         self.chaser = chaser.build(self.world, visuals=visuals)
         self.escapee = DotBot(escapee)

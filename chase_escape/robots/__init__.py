@@ -10,7 +10,7 @@ import dataclasses
 from typing import Any, Union
 
 from chase_escape.robots.agile import Agile, AgileConfig
-from chase_escape.robots.dotbot import DotBot, DotBotConfig, unicycle_step
+from chase_escape.robots.dotbot import DotBot, DotBotConfig, dotbot_config, unicycle_step
 from chase_escape.robots.laikago import Laikago, LaikagoConfig
 from chase_escape.robots.unicycle import KinematicConfig, Unicycle, UnicycleConfig
 
@@ -83,6 +83,7 @@ __all__ = [
     "chaser_config",
     "chaser_dims",
     "chaser_spec",
+    "dotbot_config",
     "policy_chaser",
     "robot_class",
     "unicycle_step",

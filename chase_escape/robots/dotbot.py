@@ -26,6 +26,15 @@ class DotBotConfig:
     height: float = 0.25
 
 
+def dotbot_config(escapee: DotBotConfig | None) -> DotBotConfig:
+    """The game's ``escapee`` keyword resolved: ``None`` is the paper's dot-bot (``DotBotConfig()``)."""
+    if escapee is None:
+        return DotBotConfig()
+    if not isinstance(escapee, DotBotConfig):
+        raise TypeError(f"escapee: expected a DotBotConfig or None, got {escapee!r}")
+    return escapee
+
+
 def unicycle_step(pose: Pose2D, v: float, omega: float, dt: float) -> Pose2D:
     """One explicit-Euler step of the unicycle model (the paper's dot-bot equations)."""
     return Pose2D(*unicycle_advance(pose.x, pose.y, pose.yaw, v, omega, dt))
