@@ -28,6 +28,16 @@ FORMAT_VERSION = 1
 OUTPUTS = ("tanh", "clip", "tanh_forward")
 
 
+def mlp_forward(x: np.ndarray, layers: Sequence[tuple[np.ndarray, np.ndarray]], output: str) -> np.ndarray:
+    """The network: tanh hidden layers ``x @ w + b``, then :func:`squash`. ``MLPPolicy.act`` runs
+    it on one policy's layers; the batched game on many policies' layers stacked along leading
+    axes (``chase_escape.runtime.batched_rollout``), so both evaluate the same expression."""
+    for w, b in layers[:-1]:
+        x = np.tanh(x @ w + b)
+    w, b = layers[-1]
+    return squash(x @ w + b, output)
+
+
 def squash(x: np.ndarray, output: str) -> np.ndarray:
     """The action from the last layer's pre-activation ``x`` (``(..., act_dim)``):
 
@@ -155,10 +165,7 @@ class MLPPolicy:
         if self.obs_mean is not None:
             assert self.obs_std is not None  # set together with obs_mean (set_normalizer)
             x = (x - self.obs_mean) / self.obs_std
-        for w, b in self.layers[:-1]:
-            x = np.tanh(x @ w + b)
-        w, b = self.layers[-1]
-        return squash(x @ w + b, self.output)
+        return mlp_forward(x, self.layers, self.output)
 
     __call__ = act
 

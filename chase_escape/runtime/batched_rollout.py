@@ -22,7 +22,8 @@ import numpy as np
 from chase_escape.core.records import CHASER, ESCAPEE, Episode
 from chase_escape.envs.batched import BatchedGame, _check_batch_actions
 from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
-from chase_escape.policies.mlp import squash
+from chase_escape.policies.mlp import mlp_forward
+from chase_escape.policies.scripted import pursuit_actions
 from chase_escape.robots import robot_class
 from chase_escape.robots.unicycle import commanded_twist
 
@@ -99,10 +100,9 @@ class _StackedMLP:
         x = x.reshape(self.shape)
         if self.mean is not None:
             x = np.where(self.normed, (x - self.mean) / self.std, x)
-        for w, b in self.layers[:-1]:
-            x = np.tanh(x @ w + b)
-        w, b = self.layers[-1]
-        return squash((x @ w + b).reshape(self.groups * self.width, -1)[self.slot], self.output)
+        # the single policy's forward on the stacked layers (its last step is elementwise, so
+        # applying it before gathering the rows back changes no bit)
+        return mlp_forward(x, self.layers, self.output).reshape(self.groups * self.width, -1)[self.slot]
 
 
 def _mlp_key(policy: Any) -> tuple | None:
@@ -146,13 +146,6 @@ class _PolicyGroups:
             if active[i]:
                 out[i] = self.single(i, obs[i])
         return out
-
-
-def _pursuit(obs: np.ndarray, gain: float = 2.0) -> np.ndarray:
-    """``scripted.pursuit_action`` on a batch."""
-    x, y = obs[:, -3].astype(np.float64), obs[:, -2].astype(np.float64)
-    turn = np.maximum(-1.0, np.minimum(1.0, gain * np.arctan2(y, x)))
-    return np.stack((np.ones(len(obs)), turn), axis=1)
 
 
 def rollout_batch(
@@ -254,7 +247,7 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
             chaser_specs.append(pol)
             if _mlp_key(pol) is None:  # called per episode: its own copy, as for escapees below
                 actors[i] = Actor("chaser", copy.deepcopy(spec))
-    chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": _pursuit},
+    chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": pursuit_actions},
                                   lambda i, o: _check_action(CHASER, actors[i].act(o, last_info[i]), (2,)))  # fmt: skip
 
     # escapees: still ones cost nothing, MLPs batched (normalised actions, as MLPEscapee gives them)
