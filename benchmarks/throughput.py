@@ -4,7 +4,8 @@ The plain loop loads the same Laikago URDF with the same joint limits, solver se
 control, and makes the same state reads per step (joint states, base pose, base velocity) as the
 env; it just skips everything the env adds (validation, observations, rewards, infos). Both stand
 in the reference pose (a fallen robot simulates faster and would flatter the figure). Rounds are
-interleaved and the median kept, since the machine is shared. Target: env >= 0.95 x plain.
+interleaved and the median kept, since the machine is shared. Target: the env's own work <= 25 us
+per simulation step (issue 24; env/plain >= 0.89 where the plain loop takes 209 us).
 
     python benchmarks/throughput.py [--steps 4000] [--rounds 5] [--action-repeat 4]
 """
@@ -90,13 +91,15 @@ def main() -> None:
                              "is divided by it); steps/s count simulation steps")  # fmt: skip
     args = parser.parse_args()
     print(f"action_repeat {args.action_repeat}")
-    print(f"{'processes':>9} {'plain steps/s':>14} {'env steps/s':>12} {'env/plain':>10}")
+    # own work: the env's microseconds per simulation step beyond the plain loop's, per process
+    print(f"{'processes':>9} {'plain steps/s':>14} {'env steps/s':>12} {'env/plain':>10} {'own work us/step':>17}")
     for procs in (1, 2):
         with mp.get_context("spawn").Pool(procs) as pool:
             results = pool.starmap(measure, [(args.steps, args.rounds, args.action_repeat)] * procs)
         plain = sum(r[0] for r in results)
         env = sum(r[1] for r in results)
-        print(f"{procs:>9} {plain:>14.0f} {env:>12.0f} {env / plain:>10.3f}")
+        own = 1e6 * procs * (1 / env - 1 / plain)
+        print(f"{procs:>9} {plain:>14.0f} {env:>12.0f} {env / plain:>10.3f} {own:>17.1f}")
 
 
 if __name__ == "__main__":
