@@ -219,6 +219,21 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _budget_curve(args: argparse.Namespace) -> int:
+    study, curve = _baselines_module("study"), _baselines_module("budget_curve")
+    seeds = study.parse_seeds(args.seeds)
+    rows = [r.strip() for r in args.rows.split(",") if r.strip()]
+    try:
+        scales = [float(x) for x in args.scales.split(",")]
+    except ValueError:
+        raise ValueError(f"--scales: expected numbers such as 0.5,2, got {args.scales!r}") from None
+    if not scales or not all(x > 0 for x in scales):
+        raise ValueError(f"--scales: expected positive numbers such as 0.5,2, got {args.scales!r}")
+    print(curve.run_budget_curve(args.out, args.study, rows, scales, seeds, args.episodes, args.best_response,
+                                 args.workers))  # fmt: skip
+    return 0
+
+
 def _baselines_module(name: str):
     _baselines()
     return importlib.import_module(f"chase_escape_baselines.{name}")
@@ -371,6 +386,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="override a field of every CMA-ES run's config")  # fmt: skip
     st.set_defaults(func=_study)
 
+    bc = sub.add_parser("budget-curve", help="some study rows at other chase budgets, tested as the study tests them")
+    bc.add_argument("--study", default="runs/study", help="the study's --out (its preset, seeds and held-out sets)")
+    bc.add_argument("--rows", default="adversary,circular,cone", help="CMA-ES rows to retrain, comma-separated")
+    bc.add_argument("--scales", default="0.5,2", help="budgets as multiples of the study's, comma-separated")
+    bc.add_argument("--seeds", default="0-1", help="study seeds to retrain on, e.g. 0-1")
+    bc.add_argument("--out", default="runs/budget_curve")
+    bc.add_argument("--episodes", type=positive_int, default=100, help="episodes per test and chaser")
+    bc.add_argument("--best-response", choices=("study", "smoke"), default="study",
+                    help="LearnToEscape budget per chaser (as the study's)")  # fmt: skip
+    bc.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
+    bc.set_defaults(func=_budget_curve)
+
     esc = sub.add_parser("escapees", help="list the escapee names")
     esc.set_defaults(func=_escapees)
     chs = sub.add_parser("chasers", help="list the chaser policy names")
@@ -383,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     for cmd in (ev, esc, chs, tr, *table_cmds):
         cmd.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                          help="import MODULE first (it may register escapees or chasers)")  # fmt: skip
-    for cmd in (demo, ev, tr, gr, esc, chs, spaces, rep_cmd, st, *table_cmds):
+    for cmd in sub.choices.values():  # every command, so that a new one cannot miss it
         cmd.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     return parser
 
@@ -408,7 +435,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         if args.command == "train":
             hint = f"; the last checkpoint is kept, continue with: {_resume_command()}"
-        elif args.command in ("reproduce", "study"):  # they resume every unfinished run by themselves
+        elif args.command in ("reproduce", "study", "budget-curve"):  # they resume every unfinished run by themselves
             hint = f"; every run keeps its last checkpoint, continue with: chase-escape {' '.join(sys.argv[1:])}"
         else:
             hint = ""

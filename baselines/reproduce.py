@@ -108,10 +108,16 @@ def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
 
 
 def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, overrides: Sequence[str] = (),
-              seed: int = 0, actor_critic_episodes: dict[str, int] | None = None) -> dict[str, Any]:  # fmt: skip
+              seed: int = 0, actor_critic_episodes: dict[str, int] | None = None,
+              rows: Sequence[str] | None = None) -> dict[str, Any]:  # fmt: skip
     """Train every row that has not finished yet (module docstring); returns ``reproduce.json``.
     ``actor_critic_episodes`` (``{"maddpg": n, ...}``) gives those rows a budget in episodes instead of
-    pi_adversary's wall-clock, so that a busy machine changes how long they take, not what they learn."""
+    pi_adversary's wall-clock, so that a busy machine changes how long they take, not what they learn.
+    ``rows``: only these (names of ``CMAES_ROWS`` / ``ACTOR_CRITIC_ROWS``; ``None``: every row)."""
+    known = (*CMAES_ROWS, *ACTOR_CRITIC_ROWS)
+    wanted = set(known if rows is None else rows)
+    if wanted - set(known) or not wanted:
+        raise ValueError(f"rows: expected some of {list(known)}, got {list(rows or [])}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     status = _status(out)
@@ -124,14 +130,13 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
         status["actor_critic_episodes"] = dict(actor_critic_episodes)
     # pi_adversary first: the actor-critic runs get its wall-clock
     for row in ("adversary", "cone", "circular", "zigzag", "single"):
-        if status["runs"].get(row, {}).get("finished"):
+        if row not in wanted or status["runs"].get(row, {}).get("finished"):
             continue
         print(f"== {row}: {CMAES_ROWS[row]} ({robot})", flush=True)
         status["runs"][row] = _train(CMAES_ROWS[row], cfg, out / row)
         _save_status(out, status)
-    budget = status["runs"]["adversary"]["wall_clock_s"]
     for row in ACTOR_CRITIC_ROWS:
-        if status["runs"].get(row, {}).get("finished"):
+        if row not in wanted or status["runs"].get(row, {}).get("finished"):
             continue
         # episodes as long in simulated time as the CMA-ES rows'
         ac_steps = max(1, round(cfg.max_steps * cfg.action_repeat / ACTOR_CRITIC_REPEAT))
@@ -139,6 +144,9 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
             limit = {"episodes": max(1, round(actor_critic_episodes[row] * budget_scale)), "max_seconds": 0.0}
             print(f"== {row}: {limit['episodes']} episodes ({robot})", flush=True)
         else:
+            if "adversary" not in status["runs"]:
+                raise ValueError(f"{row}: trains for pi_adversary's wall-clock; train the adversary row first")
+            budget = status["runs"]["adversary"]["wall_clock_s"]
             limit = {"episodes": 10**7, "max_seconds": budget}
             print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
         ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, action_repeat=ACTOR_CRITIC_REPEAT,

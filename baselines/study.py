@@ -90,16 +90,29 @@ FAST_SINE = Sine(speed=2.3)
 ACTOR_CRITIC_EPISODES = {"maddpg": 640, "matd3": 400}
 
 
+def fast_sine_test(entry: paper_tables.ChaserEntry, robot: str, episodes: int, executor: Any) -> dict[str, Any]:
+    """The paper's sine test with the targets at ``FAST_SINE``'s speed: the evaluation summary."""
+    kwargs = entry.env_kwargs("sine", robot)
+    return evaluate({**kwargs, "scenario": FAST_SINE}, entry.spec, None, episodes, paper_tables.SINE_SEED,
+                    executor).summary  # fmt: skip
+
+
+def best_response_test(entry: paper_tables.ChaserEntry, robot: str, seed: int, br: BestResponseConfig,
+                       executor: Any) -> dict[str, Any]:  # fmt: skip
+    """``br``'s fresh escapees trained against this chaser alone (their seeds offset by ``seed``)
+    and the rate at which they escape it (:func:`.best_response.exploitability`)."""
+    kwargs = entry.env_kwargs("sine", robot)
+    return exploitability(entry.spec, {"chaser": kwargs["chaser"], "action_repeat": kwargs["action_repeat"]},
+                          dataclasses.replace(br, seed=br.seed + seed), executor)  # fmt: skip
+
+
 def evaluate_own(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldout: list[str], episodes: int,
                  br: BestResponseConfig, executor: Any) -> dict[str, Any]:  # fmt: skip
     """The metrics of one chaser of seed ``seed`` that need only its own seed's folder."""
     unseen_own = paper_tables.unseen_test([entry], heldout, episodes, executor, robot)["rows"][entry.label]
     sine = paper_tables.sine_test([entry], episodes, executor, robot)["rows"][entry.label]
-    kwargs = entry.env_kwargs("sine", robot)
-    fast = evaluate({**kwargs, "scenario": FAST_SINE}, entry.spec, None, episodes, paper_tables.SINE_SEED,
-                    executor).summary  # fmt: skip
-    br_result = exploitability(entry.spec, {"chaser": kwargs["chaser"], "action_repeat": kwargs["action_repeat"]},
-                               dataclasses.replace(br, seed=br.seed + seed), executor)  # fmt: skip
+    fast = fast_sine_test(entry, robot, episodes, executor)
+    br_result = best_response_test(entry, robot, seed, br, executor)
     return {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes, "spec": entry.spec,
             "unseen_own": unseen_own["catch_rate"], "sine": sine["catch_rate"], "sine_fast": fast["catch_rate"],
             "best_response_escape": br_result["escape_rate"], "best_response_held": 100.0 - br_result["escape_rate"],
@@ -115,6 +128,14 @@ def evaluate_pooled(entry: paper_tables.ChaserEntry, robot: str, heldout: dict[i
     return paper_tables.unseen_test([entry], pooled, episodes, executor, robot)["rows"][entry.label]
 
 
+def study_best_response(best_response: str | BestResponseConfig, robot: str, budget_scale: float,
+                        overrides: Sequence[str]) -> BestResponseConfig:  # fmt: skip
+    """The best-response budget (a ``best_response.PRESETS`` name or a config), reading the dot-bot
+    as the study's escapees do (``escapee_forward`` of the rows' config)."""
+    br = PRESETS[best_response] if isinstance(best_response, str) else best_response
+    return dataclasses.replace(br, forward=reproduce.cmaes_config(robot, budget_scale, overrides).escapee_forward)
+
+
 def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
               overrides: Sequence[str] = (), episodes: int = 100, best_response: str | BestResponseConfig = "study",
               workers: int = 2) -> str:  # fmt: skip
@@ -126,9 +147,7 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
 
     out = Path(out)
     overrides = [*STUDY_OVERRIDES, *overrides]
-    br = PRESETS[best_response] if isinstance(best_response, str) else best_response
-    # the best responses read the dot-bot as the study's escapees do
-    br = dataclasses.replace(br, forward=reproduce.cmaes_config(robot, budget_scale, overrides).escapee_forward)
+    br = study_best_response(best_response, robot, budget_scale, overrides)
     evaluations = out / "evaluations"
     executor = None
     try:

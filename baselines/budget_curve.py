@@ -1,0 +1,213 @@
+"""The budget curve of the seed study (issue 23): does pi_adversary's advantage appear or grow with
+the chaser's compute, as the paper's 3 days of training might suggest?
+
+Some rows of the study (pi_adversary and its strongest baselines) train again at multiples of the
+study's chase budget (``scales`` x its ``--budget-scale``, with its preset and overrides, read from
+its folders), on a few of its seeds, and each chaser is tested as the study tests its own:
+
+- ``unseen_pooled``: catch rate (%) against the study's **pooled held-out adversaries** (every
+  study seed's), the same fixed set at every budget, so the points differ in the chaser only;
+- ``best_response_held``: 100 minus the rate (%) at which the study's best responses escape it;
+- ``sine_fast``: catch rate (%) on the sine curves at 2.3 m/s.
+
+The 1x points are the study's own results (its ``evaluations/``, pooled test included). ::
+
+    out/scale<x>/seed<s>/                     a ``reproduce`` folder with just these rows
+    out/evaluations/<row>_scale<x>_seed<s>.json   one per chaser, written once (a rerun skips it)
+    out/budget_curve.json, .md, .png          rebuilt from the folders alone
+
+x: the chaser's env steps (mean over seeds); y: the mean over seeds with its 95 % stratified
+bootstrap interval; and at each budget ``P(pi_adversary > row)`` with its interval (:mod:`.statistics`).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from chase_escape.core.checkpoint import atomic_write_bytes
+
+from . import paper_tables, reproduce, statistics, study
+
+#: the budgets besides the study's own (1x), as multiples of it
+SCALES = (0.5, 2.0)
+#: the curve's metrics (higher is better for each), a subset of ``study.METRICS``
+METRICS = ("unseen_pooled", "best_response_held", "sine_fast")
+
+
+def _scale_name(scale: float) -> str:
+    return f"scale{scale:g}"
+
+
+def study_setup(study_out: Path) -> dict[str, Any]:
+    """The study's robot, budget scale, overrides (its preset's included) and seeds, from its folders."""
+    seeds = sorted(int(p.name.removeprefix("seed")) for p in study_out.glob("seed*") if (p / "reproduce.json").exists())
+    if not seeds:
+        raise ValueError(f"{study_out}: no seed<s>/reproduce.json: run `chase-escape study` first")
+    status = json.loads((study_out / f"seed{seeds[0]}" / "reproduce.json").read_text())
+    return {"robot": status["robot"], "budget_scale": status["budget_scale"], "overrides": status["overrides"],
+            "seeds": seeds}  # fmt: skip
+
+
+def run_budget_curve(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("adversary", "circular", "cone"),
+                     scales: Sequence[float] = SCALES, seeds: Sequence[int] = (0, 1), episodes: int = 100,
+                     best_response: str = "study", workers: int = 2) -> str:  # fmt: skip
+    """Train ``rows`` (``reproduce.CMAES_ROWS`` names) at each of ``scales`` x the study's budget on
+    each of ``seeds`` (resuming), test each chaser (module docstring), then write the curve; its
+    markdown. The study's pooled held-out set must exist (its pi_adversary rows have finished)."""
+    from chase_escape.runtime.executors import make_executor
+
+    out, study_out = Path(out), Path(study_out)
+    unknown = sorted(set(rows) - set(reproduce.CMAES_ROWS))
+    if unknown:
+        raise ValueError(f"rows: expected some of {list(reproduce.CMAES_ROWS)}, got {unknown}")
+    setup = study_setup(study_out)
+    robot, overrides = setup["robot"], setup["overrides"]
+    heldout = study.pooled_heldout(study_out, setup["seeds"])
+    br = study.study_best_response(best_response, robot, setup["budget_scale"], overrides)
+    executor = None
+    try:
+        for scale in scales:
+            for seed in seeds:
+                folder = out / _scale_name(scale) / f"seed{seed}"
+                print(f"=== {_scale_name(scale)} seed {seed}", flush=True)
+                reproduce.train_all(folder, robot, scale * setup["budget_scale"], overrides, seed, rows=list(rows))
+                for entry in reproduce.chaser_rows(folder, robot):
+                    path = out / "evaluations" / f"{entry.label}_{_scale_name(scale)}_seed{seed}.json"
+                    if entry.label == "pursuit" or path.exists():
+                        continue
+                    print(f"== testing {entry.label} ({_scale_name(scale)}, seed {seed})", flush=True)
+                    executor = executor or make_executor("pool", workers=workers)
+                    result = evaluate_point(entry, robot, seed, heldout, episodes, br, executor)
+                    atomic_write_bytes(path, json.dumps({**result, "scale": scale}, indent=1).encode())
+    finally:
+        if executor is not None:
+            executor.close()
+    return aggregate(out, study_out, rows, seeds)
+
+
+def evaluate_point(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldout: dict[int, list[str]],
+                   episodes: int, br: Any, executor: Any) -> dict[str, Any]:  # fmt: skip
+    """One chaser's point of the curve: the study's pooled unseen, best-response and fast-sine tests."""
+    pooled = study.evaluate_pooled(entry, robot, heldout, episodes, executor)
+    fast = study.fast_sine_test(entry, robot, episodes, executor)
+    br_result = study.best_response_test(entry, robot, seed, br, executor)
+    return {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes, "spec": entry.spec,
+            "unseen_pooled": pooled["catch_rate"], "pooled_seeds": sorted(heldout),
+            "sine_fast": fast["catch_rate"], "best_response_escape": br_result["escape_rate"],
+            "best_response_held": 100.0 - br_result["escape_rate"], "best_response": br_result,
+            "fall_rates": {"unseen_pooled": pooled["fall_rate"], "sine_fast": fast["fall_rate"]}}  # fmt: skip
+
+
+def _points(out: Path, study_out: Path, rows: Sequence[str], seeds: Sequence[int]) -> list[dict[str, Any]]:
+    """Every (row, scale, seed) result with its chaser's env steps: the curve's own files and, at
+    scale 1, the study's."""
+    points = []
+    for path in sorted((out / "evaluations").glob("*_scale*_seed*.json")):
+        result = json.loads(path.read_text())
+        folder = out / _scale_name(result["scale"]) / f"seed{result['seed']}"
+        points.append({**result, "env_steps": _env_steps(folder, result["row"])})
+    for seed in seeds:
+        for row in rows:
+            path = study_out / "evaluations" / f"pi_{row}_seed{seed}.json"
+            if path.exists():
+                result = json.loads(path.read_text())
+                points.append({**result, "scale": 1.0, "env_steps": _env_steps(study_out / f"seed{seed}", f"pi_{row}")})
+    return [p for p in points if p["row"].removeprefix("pi_") in rows and p["seed"] in seeds]
+
+
+def _env_steps(folder: Path, label: str) -> int:
+    return int(json.loads((folder / "reproduce.json").read_text())["runs"][label.removeprefix("pi_")]["env_steps"])
+
+
+def aggregate(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("adversary", "circular", "cone"),
+              seeds: Sequence[int] = (0, 1), reps: int = statistics.REPS) -> str:  # fmt: skip
+    """``budget_curve.json`` / ``.md`` / ``.png`` from the curve's and the study's folders alone; the
+    markdown. A (row, scale) point needs at least 2 seeds with the metric."""
+    out, study_out = Path(out), Path(study_out)
+    points = _points(out, study_out, rows, seeds)
+    curve: dict[str, list[dict[str, Any]]] = {}
+    for metric in METRICS:
+        by_scale: dict[float, dict[str, list[float]]] = {}
+        steps: dict[tuple[float, str], list[int]] = {}
+        for p in points:
+            if metric in p:
+                by_scale.setdefault(p["scale"], {}).setdefault(p["row"], []).append(p[metric])
+                steps.setdefault((p["scale"], p["row"]), []).append(p["env_steps"])
+        entries = []
+        for scale in sorted(by_scale):
+            scores = {row: [[v] for v in values] for row, values in by_scale[scale].items() if len(values) >= 2}
+            if not scores:
+                continue
+            reference = study.REFERENCE if study.REFERENCE in scores else None
+            for r in statistics.summary_table(scores, reference or next(iter(scores)), reps=reps):
+                if reference is None:  # no pi_adversary at this budget: no comparison
+                    r = {k: v for k, v in r.items() if not k.startswith("p_")}
+                entries.append({**r, "scale": scale, "env_steps": float(np.mean(steps[(scale, r["row"])]))})
+        curve[metric] = entries
+    summary = {"rows": [f"pi_{r}" for r in rows], "seeds": list(seeds), "metrics": list(METRICS), "curve": curve,
+               "reference": study.REFERENCE,
+               "per_run": [{k: p[k] for k in ("row", "scale", "seed", "env_steps", *METRICS) if k in p}
+                           for p in points]}  # fmt: skip
+    if not any(curve.values()):
+        raise ValueError(f"{out}: no budget with 2 seeds of a row yet: run the budget curve first")
+    atomic_write_bytes(out / "budget_curve.json", json.dumps(summary, indent=1).encode())
+    text = _markdown(summary)
+    atomic_write_bytes(out / "budget_curve.md", text.encode())
+    _plot(summary, out / "budget_curve.png")
+    return text
+
+
+def _markdown(summary: dict[str, Any]) -> str:
+    ref = summary["reference"]
+    parts = [f"Seeds {summary['seeds']}; per row and budget (x the study's chase budget), the mean over seeds with "
+             f"its 95 % stratified bootstrap interval, and P = P({ref} > row) at that budget.\n"]  # fmt: skip
+    for metric, entries in summary["curve"].items():
+        parts.append(f"\n### {study.METRICS[metric]}\n\n| row | budget | chaser env steps | seeds | mean [95 % CI] "
+                     "| P [95 % CI] |\n|---|---|---|---|---|---|")  # fmt: skip
+        for e in sorted(entries, key=lambda e: (e["row"] != ref, e["row"], e["scale"])):
+            p = e.get(f"p_{ref}_better")
+            lo, hi = e.get(f"p_{ref}_better_ci", (0.0, 0.0))
+            p_text = "" if p is None else f"{p:.2f} [{lo:.2f}, {hi:.2f}]"
+            parts.append(f"| {e['row']} | {e['scale']:g}x | {e['env_steps'] / 1e6:.1f} M | {e['runs']} "
+                         f"| {e['mean']:.1f} [{e['mean_ci'][0]:.1f}, {e['mean_ci'][1]:.1f}] | {p_text} |")  # fmt: skip
+    return "\n".join(parts) + "\n"
+
+
+def _plot(summary: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [m for m in summary["metrics"] if summary["curve"].get(m)]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.4 * len(metrics), 3.6), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        for k, row in enumerate(summary["rows"]):
+            entries = sorted((e for e in summary["curve"][metric] if e["row"] == row), key=lambda e: e["env_steps"])
+            if not entries:
+                continue
+            x = [e["env_steps"] for e in entries]
+            y = [e["mean"] for e in entries]
+            err = [[e["mean"] - e["mean_ci"][0] for e in entries], [e["mean_ci"][1] - e["mean"] for e in entries]]
+            ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=row.removeprefix("pi_"),
+                        color="C3" if row == summary["reference"] else f"C{k}")  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_xlabel("chaser env steps")
+        ax.set_title(study.METRICS[metric], fontsize=9)
+        ax.set_ylim(-5, 105)
+    axes[0][0].set_ylabel("mean over seeds, 95 % CI")
+    axes[0][-1].legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+__all__ = ["METRICS", "SCALES", "aggregate", "evaluate_point", "run_budget_curve", "study_setup"]

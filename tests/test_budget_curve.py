@@ -1,0 +1,94 @@
+"""The study's budget curve: its points gathered from its own folders and the study's (1x), the
+means, intervals and P(pi_adversary > row) per budget; reproduce training only the rows asked for."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from chase_escape_baselines import budget_curve, reproduce
+
+
+def _status(folder, steps):
+    folder.mkdir(parents=True, exist_ok=True)
+    runs = {row: {"finished": True, "env_steps": n} for row, n in steps.items()}
+    (folder / "reproduce.json").write_text(json.dumps({"runs": runs, "robot": "agile", "budget_scale": 1.0,
+                                                       "overrides": ["warm_sigma0=0.03"], "seed": 0}))  # fmt: skip
+
+
+def _result(path, row, seed, value, scale=None):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    result = {"row": row, "seed": seed, "unseen_pooled": value, "best_response_held": value, "sine_fast": 50.0}
+    path.write_text(json.dumps(result if scale is None else {**result, "scale": scale}))
+
+
+def _curve_and_study(tmp_path):
+    """Study seeds 0-2 (1x: adversary 80/90/85, cone 60/60/70); the curve at 0.5x on seeds 0-1
+    (adversary 40/50, cone 70/60) and at 2x on seed 0 only (one seed: no point)."""
+    study_out, out = tmp_path / "study", tmp_path / "curve"
+    for seed, (adv, cone) in enumerate([(80.0, 60.0), (90.0, 60.0), (85.0, 70.0)]):
+        _status(study_out / f"seed{seed}", {"adversary": 1000 + seed, "cone": 500})
+        _result(study_out / "evaluations" / f"pi_adversary_seed{seed}.json", "pi_adversary", seed, adv)
+        _result(study_out / "evaluations" / f"pi_cone_seed{seed}.json", "pi_cone", seed, cone)
+    for seed, (adv, cone) in enumerate([(40.0, 70.0), (50.0, 60.0)]):
+        _status(out / "scale0.5" / f"seed{seed}", {"adversary": 500 + seed, "cone": 250})
+        for row, value in (("pi_adversary", adv), ("pi_cone", cone)):
+            _result(out / "evaluations" / f"{row}_scale0.5_seed{seed}.json", row, seed, value, 0.5)
+    _status(out / "scale2" / "seed0", {"adversary": 2000})
+    _result(out / "evaluations" / "pi_adversary_scale2_seed0.json", "pi_adversary", 0, 99.0, 2.0)
+    return out, study_out
+
+
+def test_the_curve_joins_its_budgets_to_the_studys_own_and_compares_at_each(tmp_path):
+    out, study_out = _curve_and_study(tmp_path)
+    text = budget_curve.aggregate(out, study_out, rows=["adversary", "cone"], seeds=[0, 1], reps=100)
+    summary = json.loads((out / "budget_curve.json").read_text())
+    points = {(e["row"], e["scale"]): e for e in summary["curve"]["unseen_pooled"]}
+    # the study's seed 2 is not one of the curve's seeds; the 2x budget has one seed only
+    assert sorted(points) == [("pi_adversary", 0.5), ("pi_adversary", 1.0), ("pi_cone", 0.5), ("pi_cone", 1.0)]
+    assert points[("pi_adversary", 1.0)]["mean"] == pytest.approx(85.0)
+    assert points[("pi_adversary", 0.5)]["mean"] == pytest.approx(45.0)
+    assert points[("pi_adversary", 1.0)]["env_steps"] == pytest.approx(1000.5)  # mean over seeds 0 and 1
+    assert points[("pi_cone", 0.5)]["env_steps"] == pytest.approx(250)
+    assert points[("pi_cone", 1.0)]["p_pi_adversary_better"] == 1.0  # above every cone seed at 1x
+    assert points[("pi_cone", 0.5)]["p_pi_adversary_better"] == 0.0  # below every cone seed at 0.5x
+    lo, hi = points[("pi_adversary", 1.0)]["mean_ci"]
+    assert 80.0 <= lo <= 85.0 <= hi <= 90.0
+    assert "| pi_cone | 0.5x |" in text and (out / "budget_curve.png").stat().st_size > 5000
+    first = (out / "budget_curve.json").read_text()
+    budget_curve.aggregate(out, study_out, rows=["adversary", "cone"], seeds=[0, 1], reps=100)
+    assert (out / "budget_curve.json").read_text() == first  # rebuilt from the folders alone, the same
+
+
+def test_the_curve_reads_the_studys_setup_and_refuses_an_unknown_row(tmp_path):
+    out, study_out = _curve_and_study(tmp_path)
+    assert budget_curve.study_setup(study_out) == {"robot": "agile", "budget_scale": 1.0,
+                                                   "overrides": ["warm_sigma0=0.03"], "seeds": [0, 1, 2]}  # fmt: skip
+    with pytest.raises(ValueError, match=r"rows: expected some of .*got \['pursuit'\]"):
+        budget_curve.run_budget_curve(out, study_out, rows=["adversary", "pursuit"])
+    with pytest.raises(ValueError, match="no seed<s>/reproduce.json"):
+        budget_curve.study_setup(tmp_path / "nothing")
+
+
+def test_reproduce_trains_only_the_rows_asked_for(tmp_path):
+    tiny = ["chase_iterations=1,1,1", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
+            "chase_rollouts=1", "max_steps=50", "eval_episodes=1", "executor=serial"]  # fmt: skip
+    status = reproduce.train_all(tmp_path, "agile", overrides=tiny, rows=["cone"])
+    assert set(status["runs"]) == {"cone"} and status["runs"]["cone"]["finished"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["cone"]
+    with pytest.raises(ValueError, match="rows: expected some of"):
+        reproduce.train_all(tmp_path, "agile", overrides=tiny, rows=["dance"])
+    with pytest.raises(ValueError, match="maddpg: trains for pi_adversary's wall-clock"):
+        reproduce.train_all(tmp_path, "agile", overrides=tiny, rows=["maddpg"])
+
+
+def test_the_cli_refuses_bad_scales_in_one_line(tmp_path, capsys):
+    from chase_escape_baselines.cli import main
+
+    _, study_out = _curve_and_study(tmp_path)
+    for bad in ("two", "0.5,-1"):
+        assert main(["budget-curve", "--study", str(study_out), "--scales", bad, "--out", str(tmp_path / "c")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("chase-escape: error: --scales: expected"), err
+    assert not (tmp_path / "c").exists()
