@@ -206,10 +206,14 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
     out, dest = Path(out), Path(dest)
     entries = []
     for folder in sorted(out.glob("seed*")):
-        status = json.loads((folder / "reproduce.json").read_text())
+        # a seed whose first row is still training has no reproduce.json yet
+        record = folder / "reproduce.json"
+        status = json.loads(record.read_text()) if record.exists() else {"runs": {}}
         target = dest / folder.name
-        target.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
+        if record.exists() or in_progress:
+            target.mkdir(parents=True, exist_ok=True)
+        if record.exists():
+            atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
         if in_progress:
             for row in sorted(
                 {*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS}

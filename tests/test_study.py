@@ -136,3 +136,11 @@ def test_export_copies_finished_rows_without_their_resume_state(tmp_path):
     copied = sorted(str(p.relative_to(cone)) for p in cone.rglob("*") if p.is_file())
     assert copied == ["chaser.npz", "checkpoint.npz", "heldout/gen1_escapee0.npz"]
     assert again == entries  # no manifest entry for an unfinished row
+    # the next seed's first row is training: no reproduce.json yet
+    first = out / "seed1" / "adversary"
+    first.mkdir(parents=True)
+    (first / "checkpoint.npz").write_bytes(b"resume state")
+    assert study.export(out, dest, "chase-escape study", "test machine") == entries
+    assert not (dest / "seed1").exists()
+    study.export(out, dest, "chase-escape study", "test machine", in_progress=True)
+    assert sorted(p.name for p in (dest / "seed1").rglob("*")) == ["adversary", "checkpoint.npz"]
