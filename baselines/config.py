@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, get_args, get_origin, get_type_hints
 
-from chase_escape.core.keywords import GameKeywords, check_executor
+from chase_escape.core.keywords import EXECUTORS, GameKeywords, check_executor
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
@@ -167,7 +167,7 @@ class CMAESConfig(EnvConfig):
     extra_escapees: tuple[str, ...] = _f((), "registered escapee names added to the initial ensemble beside pi_a^0")
     eval_every: int = _f(10, "evaluate the chaser's CMA mean every this many iterations")
     eval_episodes: int = _f(20, "episodes per evaluation of the CMA mean")
-    executor: str = _f("pool", "serial, pool or ray")
+    executor: str = _f("pool", " or ".join((", ".join(EXECUTORS[:-1]), EXECUTORS[-1])))
     workers: int = _f(2, "pool / Ray workers")
     batched: bool = _f(
         True,
