@@ -16,8 +16,7 @@ from typing import Any, NamedTuple
 
 #: numpy's names for what the shared formulas call, on Python floats
 SCALAR: Any = SimpleNamespace(cos=math.cos, sin=math.sin, exp=math.exp, sqrt=math.sqrt, arctan=math.atan,
-                             arctan2=math.atan2, minimum=min,
-                             maximum=max,
+                             arctan2=math.atan2, minimum=min, maximum=max,
                              where=lambda condition, a, b: a if condition else b)  # fmt: skip
 
 
