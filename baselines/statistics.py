@@ -1,7 +1,8 @@
 """Comparing trained chasers across seeds, as reviewers of RL comparisons ask (Agarwal et al. 2021,
 "Deep RL at the edge of the statistical precipice"): the mean and the interquartile mean (IQM) of
 each row's per-seed scores with 95 % stratified bootstrap intervals, and the probability that one
-row improves on another, ``P(X > Y)``, with its interval.
+row improves on another, ``P(X > Y)``, with its interval; and, from the measured spread, how many
+seeds a difference of means needs to show (:func:`seeds_needed`).
 
 Scores are a ``(runs, tasks)`` matrix per row: one run per seed, one column per evaluation set
 (e.g. pooled unseen catch, best-response escape rate). The bootstrap is *stratified*: each task's
@@ -75,6 +76,24 @@ def probability_of_improvement(x: ArrayLike, y: ArrayLike, seed: int = 0,
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
+def seeds_needed(x: ArrayLike, y: ArrayLike, power: float = 0.8, alpha: float = 0.05) -> int | None:
+    """Seeds per row for a two-sided test of equal means at level ``alpha`` to detect the measured
+    difference with probability ``power``, from the measured spread (the normal approximation
+    ``n = 2 ((z_{1 - alpha/2} + z_power) s / d)^2``, ``d`` the difference of the rows' mean scores,
+    ``s`` their pooled per-seed standard deviation); ``None`` where the means are equal (no number
+    of seeds separates them). The answer to "how many seeds would settle it", as far as two or
+    three seeds can estimate a spread."""
+    # each run's mean over the tasks, one score per seed
+    xs, ys = (np.asarray(v, dtype=np.float64) for v in (x, y))
+    xs, ys = xs.reshape(xs.shape[0], -1).mean(axis=1), ys.reshape(ys.shape[0], -1).mean(axis=1)
+    d = abs(float(xs.mean() - ys.mean()))
+    if d == 0.0:
+        return None
+    s = float(np.sqrt((xs.var(ddof=1) + ys.var(ddof=1)) / 2))
+    z = stats.norm.ppf(1 - alpha / 2) + stats.norm.ppf(power)
+    return max(2, int(np.ceil(2 * (z * s / d) ** 2)))
+
+
 def summary_table(rows: Mapping[str, ArrayLike], reference: str, seed: int = 0, reps: int = REPS) -> list[dict]:
     """One dict per row: runs, mean and IQM with their intervals, and ``P(reference > row)`` with its
     interval for every other row."""
@@ -88,8 +107,9 @@ def summary_table(rows: Mapping[str, ArrayLike], reference: str, seed: int = 0, 
             p, lo, hi = probability_of_improvement(rows[reference], scores, seed, reps)
             row[f"p_{reference}_better"] = p
             row[f"p_{reference}_better_ci"] = [lo, hi]
+            row["seeds_needed"] = seeds_needed(rows[reference], scores)
         out.append(row)
     return out
 
 
-__all__ = ["interval", "iqm", "mean", "probability_of_improvement", "summary_table"]
+__all__ = ["interval", "iqm", "mean", "probability_of_improvement", "seeds_needed", "summary_table"]

@@ -269,16 +269,20 @@ def aggregate(out: str | Path, reps: int = statistics.REPS) -> str:
 
 def _markdown(summary: dict[str, Any]) -> str:
     parts = [f"Seeds {summary['seeds']}; mean and IQM over seeds with 95 % stratified bootstrap intervals; "
-             f"P = P({REFERENCE} > row) with its interval (scipy.stats.bootstrap, percentile).\n"]  # fmt: skip
+             f"P = P({REFERENCE} > row) with its interval (scipy.stats.bootstrap, percentile); n = seeds per row "
+             "that a two-sided test of the two means (5 %) needs to show the measured difference with 80 % "
+             "power, from the measured spread (statistics.seeds_needed; - where the means are equal).\n"]  # fmt: skip
     for metric, table in summary["tables"].items():
-        parts.append(f"\n### {METRICS[metric]}\n\n| row | seeds | mean [95 % CI] | IQM [95 % CI] | P [95 % CI] |\n"
-                     "|---|---|---|---|---|")  # fmt: skip
+        parts.append(f"\n### {METRICS[metric]}\n\n| row | seeds | mean [95 % CI] | IQM [95 % CI] | P [95 % CI] | n |\n"
+                     "|---|---|---|---|---|---|")  # fmt: skip
         for r in table:
             p = r.get(f"p_{REFERENCE}_better")
             p_text = "" if p is None else f"{p:.2f} [{r[f'p_{REFERENCE}_better_ci'][0]:.2f}, " \
                                           f"{r[f'p_{REFERENCE}_better_ci'][1]:.2f}]"  # fmt: skip
+            n_text = "" if r["row"] == REFERENCE else str(r.get("seeds_needed") or "-")
             parts.append(f"| {r['row']} | {r['runs']} | {r['mean']:.1f} [{r['mean_ci'][0]:.1f}, {r['mean_ci'][1]:.1f}] "
-                         f"| {r['iqm']:.1f} [{r['iqm_ci'][0]:.1f}, {r['iqm_ci'][1]:.1f}] | {p_text} |")  # fmt: skip
+                         f"| {r['iqm']:.1f} [{r['iqm_ci'][0]:.1f}, {r['iqm_ci'][1]:.1f}] | {p_text} "
+                         f"| {n_text} |")  # fmt: skip
     return "\n".join(parts) + "\n"
 
 

@@ -6,7 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from chase_escape_baselines.statistics import interval, iqm, mean, probability_of_improvement, summary_table
+from chase_escape_baselines.statistics import (
+    interval,
+    iqm,
+    mean,
+    probability_of_improvement,
+    seeds_needed,
+    summary_table,
+)
 
 
 def test_mean_and_iqm_of_a_hand_made_matrix():
@@ -47,3 +54,15 @@ def test_summary_table_names_every_row_and_compares_against_the_reference():
 def test_one_run_is_refused():
     with pytest.raises(ValueError, match="at least 2 runs"):
         interval(np.array([[0.5]]), mean)
+
+
+def test_seeds_needed_follows_the_normal_approximation():
+    # means 0.75 and 0.55 (d = 0.2), per-seed standard deviations 0.05 and 0.05 (s = 0.05):
+    # n = 2 ((1.960 + 0.842) 0.05 / 0.2)^2 = 0.98 -> at least 2 seeds
+    x, y = np.array([[0.7], [0.8], [0.75]]), np.array([[0.5], [0.6], [0.55]])
+    assert seeds_needed(x, y) == 2
+    # the same spread, a 4x smaller difference: 16 x 0.98 = 15.7 -> 16 seeds
+    assert seeds_needed(x, y + 0.15) == 16
+    assert seeds_needed(x, x) is None  # equal means: no number of seeds separates them
+    table = summary_table({"a": x, "b": y + 0.15}, "a", reps=100)
+    assert table[1]["seeds_needed"] == 16 and "seeds_needed" not in table[0]
