@@ -16,7 +16,8 @@ The 1x points are the study's own results (its ``evaluations/``, pooled test inc
     out/evaluations/<row>_scale<x>_seed<s>.json   one per chaser, written once (a rerun skips it)
     out/budget_curve.json, .md, .png          rebuilt from the folders alone
 
-x: the chaser's env steps (mean over seeds); y: the mean over seeds with its 95 % stratified
+x: the run's env steps (mean over seeds; pi_adversary's include its escapees' training, so at equal
+chase budget it sits to the right of the baselines); y: the mean over seeds with its 95 % stratified
 bootstrap interval; and at each budget ``P(pi_adversary > row)`` with its interval (:mod:`.statistics`).
 """
 
@@ -104,7 +105,7 @@ def evaluate_point(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldo
 
 
 def _points(out: Path, study_out: Path, rows: Sequence[str], seeds: Sequence[int]) -> list[dict[str, Any]]:
-    """Every (row, scale, seed) result with its chaser's env steps: the curve's own files and, at
+    """Every (row, scale, seed) result with its run's env steps: the curve's own files and, at
     scale 1, the study's."""
     points = []
     for path in sorted((out / "evaluations").glob("*_scale*_seed*.json")):
@@ -167,7 +168,7 @@ def _markdown(summary: dict[str, Any]) -> str:
     parts = [f"Seeds {summary['seeds']}; per row and budget (x the study's chase budget), the mean over seeds with "
              f"its 95 % stratified bootstrap interval, and P = P({ref} > row) at that budget.\n"]  # fmt: skip
     for metric, entries in summary["curve"].items():
-        parts.append(f"\n### {study.METRICS[metric]}\n\n| row | budget | chaser env steps | seeds | mean [95 % CI] "
+        parts.append(f"\n### {study.METRICS[metric]}\n\n| row | budget | run's env steps | seeds | mean [95 % CI] "
                      "| P [95 % CI] |\n|---|---|---|---|---|---|")  # fmt: skip
         for e in sorted(entries, key=lambda e: (e["row"] != ref, e["row"], e["scale"])):
             p = e.get(f"p_{ref}_better")
@@ -197,7 +198,7 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
             ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=row.removeprefix("pi_"),
                         color="C3" if row == summary["reference"] else f"C{k}")  # fmt: skip
         ax.set_xscale("log")
-        ax.set_xlabel("chaser env steps")
+        ax.set_xlabel("env steps of the run (pi_adversary's with its escapees')")
         ax.set_title(study.METRICS[metric], fontsize=9)
         ax.set_ylim(-5, 105)
     axes[0][0].set_ylabel("mean over seeds, 95 % CI")
