@@ -163,6 +163,30 @@ def aggregate(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("ad
     return text
 
 
+def export(out: str | Path, dest: str | Path, command: str, machine: str,
+           in_progress: bool = False) -> list[dict[str, Any]]:  # fmt: skip
+    """Copy the curve's finished rows, evaluations and ``budget_curve.*`` from ``out`` into ``dest``
+    (for a commit; copying ``dest`` back to ``out`` and rerunning the command resumes it), as
+    :func:`.study.export` does for the study; manifest entries named ``"budget curve <x>x, seed <s>,
+    <row>: <file>"``."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    entries = []
+    for scale_folder in sorted(out.glob("scale*")):
+        scale = scale_folder.name.removeprefix("scale")
+        for folder in sorted(scale_folder.glob("seed*")):
+            entries += study.export_run_folder(folder, dest / scale_folder.name / folder.name, f"budget curve {scale}x",
+                                               command, machine, in_progress)  # fmt: skip
+    if (out / "evaluations").is_dir():
+        shutil.rmtree(dest / "evaluations", ignore_errors=True)
+        shutil.copytree(out / "evaluations", dest / "evaluations")
+    for name in ("budget_curve.json", "budget_curve.md", "budget_curve.png"):
+        if (out / name).exists():
+            shutil.copy2(out / name, dest / name)
+    return entries
+
+
 def _markdown(summary: dict[str, Any]) -> str:
     ref = summary["reference"]
     parts = [f"Seeds {summary['seeds']}; per row and budget (x the study's chase budget), the mean over seeds with "
@@ -211,4 +235,4 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
     tmp.replace(path)
 
 
-__all__ = ["METRICS", "SCALES", "aggregate", "evaluate_point", "run_budget_curve", "study_setup"]
+__all__ = ["METRICS", "SCALES", "aggregate", "evaluate_point", "export", "run_budget_curve", "study_setup"]

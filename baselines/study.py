@@ -206,41 +206,52 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
     out, dest = Path(out), Path(dest)
     entries = []
     for folder in sorted(out.glob("seed*")):
-        # a seed whose first row is still training has no reproduce.json yet
-        record = folder / "reproduce.json"
-        status = json.loads(record.read_text()) if record.exists() else {"runs": {}}
-        target = dest / folder.name
-        if record.exists() or in_progress:
-            target.mkdir(parents=True, exist_ok=True)
-        if record.exists():
-            atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
-        if in_progress:
-            for row in sorted(
-                {*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS}
-                - {r for r, run in status["runs"].items() if run.get("finished")}
-            ):
-                if has_checkpoint(folder / row):
-                    shutil.rmtree(target / row, ignore_errors=True)
-                    shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*IN_PROGRESS_SKIP))
-        for row, run in status["runs"].items():
-            if not run.get("finished"):
-                continue
-            shutil.rmtree(target / row, ignore_errors=True)
-            shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*EXPORT_SKIP))
-            for npz in sorted((target / row).rglob("*.npz")):
-                role = "escapee" if npz.parent.name in ("ensemble", "heldout") or "escapee" in npz.name else "chaser"
-                robot = "dotbot" if role == "escapee" else status["robot"]
-                entries.append({"name": f"claim study, seed {status['seed']}, {row}: {npz.relative_to(target / row)}",
-                                "path": str(npz), "role": role, "robot": robot,
-                                "trainer": run["algo"], "preset": f"{status['robot']} + study.STUDY_OVERRIDES",
-                                "command": command, "env_steps": run["env_steps"], "wall_clock_s": run["wall_clock_s"],
-                                "machine": machine})  # fmt: skip
+        entries += export_run_folder(folder, dest / folder.name, "claim study", command, machine, in_progress)
     if (out / "evaluations").is_dir():
         shutil.rmtree(dest / "evaluations", ignore_errors=True)
         shutil.copytree(out / "evaluations", dest / "evaluations")
     for name in ("aggregate.json", "aggregate.md", "aggregate.png"):
         if (out / name).exists():
             shutil.copy2(out / name, dest / name)
+    return entries
+
+
+def export_run_folder(folder: Path, target: Path, name: str, command: str, machine: str,
+                      in_progress: bool = False) -> list[dict[str, Any]]:  # fmt: skip
+    """One ``reproduce`` folder's part of :func:`export`: its finished rows without their resume
+    state (and, ``in_progress``, its unfinished rows with it) copied to ``target``, and a manifest
+    entry named ``"<name>, seed <s>, <row>: <file>"`` for each policy of a finished row."""
+    import shutil
+
+    # a seed whose first row is still training has no reproduce.json yet
+    record = folder / "reproduce.json"
+    status = json.loads(record.read_text()) if record.exists() else {"runs": {}}
+    if record.exists() or in_progress:
+        target.mkdir(parents=True, exist_ok=True)
+    if record.exists():
+        atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
+    if in_progress:
+        for row in sorted(
+            {*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS}
+            - {r for r, run in status["runs"].items() if run.get("finished")}
+        ):
+            if has_checkpoint(folder / row):
+                shutil.rmtree(target / row, ignore_errors=True)
+                shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*IN_PROGRESS_SKIP))
+    entries = []
+    for row, run in status["runs"].items():
+        if not run.get("finished"):
+            continue
+        shutil.rmtree(target / row, ignore_errors=True)
+        shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*EXPORT_SKIP))
+        for npz in sorted((target / row).rglob("*.npz")):
+            role = "escapee" if npz.parent.name in ("ensemble", "heldout") or "escapee" in npz.name else "chaser"
+            robot = "dotbot" if role == "escapee" else status["robot"]
+            entries.append({"name": f"{name}, seed {status['seed']}, {row}: {npz.relative_to(target / row)}",
+                            "path": str(npz), "role": role, "robot": robot,
+                            "trainer": run["algo"], "preset": f"{status['robot']} + study.STUDY_OVERRIDES",
+                            "command": command, "env_steps": run["env_steps"], "wall_clock_s": run["wall_clock_s"],
+                            "machine": machine})  # fmt: skip
     return entries
 
 
@@ -320,6 +331,8 @@ __all__ = [
     "aggregate",
     "evaluate_own",
     "evaluate_pooled",
+    "export",
+    "export_run_folder",
     "parse_seeds",
     "pooled_heldout",
     "run_study",

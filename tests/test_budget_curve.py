@@ -92,3 +92,32 @@ def test_the_cli_refuses_bad_scales_in_one_line(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("chase-escape: error: --scales: expected"), err
     assert not (tmp_path / "c").exists()
+
+
+def test_export_copies_each_budgets_finished_rows_and_keeps_an_unfinished_ones_resume_state(tmp_path):
+    import numpy as np
+
+    from chase_escape import MLPPolicy
+
+    out, dest = tmp_path / "curve", tmp_path / "commit"
+    rng = np.random.default_rng(2)
+    for scale, finished in (("0.5", True), ("2", False)):
+        folder = out / f"scale{scale}" / "seed1" / "adversary"
+        (folder / "heldout").mkdir(parents=True)
+        MLPPolicy.random(5, 2, rng).save(folder / "chaser.npz")
+        MLPPolicy.random(3, 2, rng).save(folder / "heldout" / "gen1_escapee0.npz")
+        (folder / "checkpoint.npz").write_bytes(b"resume state")
+        run = {"algo": "cmaes-adversarial", "finished": finished, "env_steps": 10, "wall_clock_s": 1.0}
+        (folder.parent / "reproduce.json").write_text(json.dumps({"robot": "agile", "seed": 1,
+                                                                  "runs": {"adversary": run}}))  # fmt: skip
+    _result(out / "evaluations" / "pi_adversary_scale0.5_seed1.json", "pi_adversary", 1, 70.0, 0.5)
+    entries = budget_curve.export(out, dest, "chase-escape budget-curve", "test machine")
+    names = [e["name"].removeprefix("budget curve 0.5x, seed 1, adversary: ") for e in entries]
+    assert names == ["chaser.npz", "heldout/gen1_escapee0.npz"], names
+    copied = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
+    assert copied == ["evaluations/pi_adversary_scale0.5_seed1.json", "scale0.5/seed1/adversary/chaser.npz",
+                      "scale0.5/seed1/adversary/heldout/gen1_escapee0.npz", "scale0.5/seed1/reproduce.json",
+                      "scale2/seed1/reproduce.json"]  # fmt: skip
+    # a stopped curve's unfinished row travels with its resume state, and has no manifest entry
+    assert budget_curve.export(out, dest, "chase-escape budget-curve", "test machine", in_progress=True) == entries
+    assert (dest / "scale2" / "seed1" / "adversary" / "checkpoint.npz").read_bytes() == b"resume state"
