@@ -13,7 +13,8 @@ its folders), on a few of its seeds, and each chaser is tested as the study test
 The 1x points are the study's own results (its ``evaluations/``, pooled test included). ::
 
     out/scale<x>/seed<s>/                     a ``reproduce`` folder with just these rows
-    out/evaluations/<row>_scale<x>_seed<s>.json   one per chaser, written once (a rerun skips it)
+    out/evaluations/<row>_scale<x>_seed<s>.json   one per chaser, written once (a rerun skips it, or
+                                              redoes its pooled test if the pool has grown since)
     out/budget_curve.json, .md, .png          rebuilt from the folders alone
 
 x: the run's env steps (mean over seeds; pi_adversary's include its escapees' training, so at equal
@@ -33,6 +34,7 @@ import numpy as np
 from chase_escape.core.checkpoint import atomic_write_bytes
 
 from . import paper_tables, reproduce, statistics, study
+from .best_response import BestResponseConfig
 
 #: the budgets besides the study's own (1x), as multiples of it
 SCALES = (0.5, 2.0)
@@ -56,10 +58,13 @@ def study_setup(study_out: Path) -> dict[str, Any]:
 
 def run_budget_curve(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("adversary", "circular", "cone"),
                      scales: Sequence[float] = SCALES, seeds: Sequence[int] = (0, 1), episodes: int = 100,
-                     best_response: str = "study", workers: int = 2) -> str:  # fmt: skip
+                     best_response: str | BestResponseConfig = "study", workers: int = 2,
+                     train_only: bool = False) -> str:  # fmt: skip
     """Train ``rows`` (``reproduce.CMAES_ROWS`` names) at each of ``scales`` x the study's budget on
     each of ``seeds`` (resuming), test each chaser (module docstring), then write the curve; its
-    markdown. The study's pooled held-out set must exist (its pi_adversary rows have finished)."""
+    markdown. The tests need the study's pooled held-out set: every study seed whose pi_adversary has
+    finished. ``train_only``: train and stop, so that training can start while the study still runs;
+    a point tested before the pool was complete gets its pooled test again once it has grown."""
     from chase_escape.runtime.executors import make_executor
 
     out, study_out = Path(out), Path(study_out)
@@ -68,8 +73,9 @@ def run_budget_curve(out: str | Path, study_out: str | Path, rows: Sequence[str]
         raise ValueError(f"rows: expected some of {list(reproduce.CMAES_ROWS)}, got {unknown}")
     setup = study_setup(study_out)
     robot, overrides = setup["robot"], setup["overrides"]
-    heldout = study.pooled_heldout(study_out, setup["seeds"])
-    br = study.study_best_response(best_response, robot, setup["budget_scale"], overrides)
+    if not train_only:
+        heldout = study.pooled_heldout(study_out, setup["seeds"])
+        br = study.study_best_response(best_response, robot, setup["budget_scale"], overrides)
     executor = None
     try:
         for scale in scales:
@@ -77,17 +83,34 @@ def run_budget_curve(out: str | Path, study_out: str | Path, rows: Sequence[str]
                 folder = out / _scale_name(scale) / f"seed{seed}"
                 print(f"=== {_scale_name(scale)} seed {seed}", flush=True)
                 reproduce.train_all(folder, robot, scale * setup["budget_scale"], overrides, seed, rows=list(rows))
+                if train_only:
+                    continue
                 for entry in reproduce.chaser_rows(folder, robot):
                     path = out / "evaluations" / f"{entry.label}_{_scale_name(scale)}_seed{seed}.json"
-                    if entry.label == "pursuit" or path.exists():
+                    if entry.label == "pursuit":
                         continue
-                    print(f"== testing {entry.label} ({_scale_name(scale)}, seed {seed})", flush=True)
-                    executor = executor or make_executor("pool", workers=workers)
-                    result = evaluate_point(entry, robot, seed, heldout, episodes, br, executor)
-                    atomic_write_bytes(path, json.dumps({**result, "scale": scale}, indent=1).encode())
+                    if path.exists():
+                        result = json.loads(path.read_text())
+                        if result.get("pooled_seeds") == sorted(heldout):
+                            continue
+                        print(f"== pooled unseen test of {entry.label} ({_scale_name(scale)}, seed {seed})", flush=True)
+                        executor = executor or make_executor("pool", workers=workers)
+                        pooled = study.evaluate_pooled(entry, robot, heldout, episodes, executor)
+                        result.update(unseen_pooled=pooled["catch_rate"], pooled_seeds=sorted(heldout))
+                        result["fall_rates"]["unseen_pooled"] = pooled["fall_rate"]
+                    else:
+                        print(f"== testing {entry.label} ({_scale_name(scale)}, seed {seed})", flush=True)
+                        executor = executor or make_executor("pool", workers=workers)
+                        result = {**evaluate_point(entry, robot, seed, heldout, episodes, br, executor), "scale": scale}
+                    atomic_write_bytes(path, json.dumps(result, indent=1).encode())
     finally:
         if executor is not None:
             executor.close()
+    if train_only:
+        return (
+            f"trained {', '.join(rows)} at {', '.join(f'{x:g}x' for x in scales)} on seeds {list(seeds)}; "
+            "rerun without --train-only to test them once every study seed's pi_adversary has finished"
+        )
     return aggregate(out, study_out, rows, seeds)
 
 

@@ -230,7 +230,7 @@ def _budget_curve(args: argparse.Namespace) -> int:
     if not scales or not all(x > 0 for x in scales):
         raise ValueError(f"--scales: expected positive numbers such as 0.5,2, got {args.scales!r}")
     print(curve.run_budget_curve(args.out, args.study, rows, scales, seeds, args.episodes, args.best_response,
-                                 args.workers))  # fmt: skip
+                                 args.workers, args.train_only))  # fmt: skip
     return 0
 
 
@@ -396,6 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--best-response", choices=("study", "smoke"), default="study",
                     help="LearnToEscape budget per chaser (as the study's)")  # fmt: skip
     bc.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
+    bc.add_argument("--train-only", action="store_true",
+                    help="train the rows and stop (testing needs every study seed's pi_adversary)")  # fmt: skip
     bc.set_defaults(func=_budget_curve)
 
     esc = sub.add_parser("escapees", help="list the escapee names")

@@ -4,6 +4,7 @@ means, intervals and P(pi_adversary > row) per budget; reproduce training only t
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 
@@ -121,3 +122,49 @@ def test_export_copies_each_budgets_finished_rows_and_keeps_an_unfinished_ones_r
     # a stopped curve's unfinished row travels with its resume state, and has no manifest entry
     assert budget_curve.export(out, dest, "chase-escape budget-curve", "test machine", in_progress=True) == entries
     assert (dest / "scale2" / "seed1" / "adversary" / "checkpoint.npz").read_bytes() == b"resume state"
+
+
+@pytest.mark.slow
+def test_train_only_needs_no_pool_and_a_point_tested_on_a_smaller_pool_gets_its_pooled_test_again(tmp_path):
+    import numpy as np
+
+    from chase_escape import MLPPolicy
+    from chase_escape_baselines.best_response import BestResponseConfig
+
+    study_out, out = tmp_path / "study", tmp_path / "curve"
+    tiny = ["chase_iterations=1,1,1", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
+            "chase_rollouts=1", "max_steps=50", "eval_episodes=1", "executor=serial"]  # fmt: skip
+    rng = np.random.default_rng(3)
+
+    def study_seed(seed):  # a study seed whose pi_adversary has finished: its record and held-out set
+        (study_out / f"seed{seed}" / "adversary" / "heldout").mkdir(parents=True)
+        for k in range(2):
+            MLPPolicy.random(3, 2, rng, 0.5).save(study_out / f"seed{seed}" / "adversary" / "heldout" / f"e{k}.npz")
+        (study_out / f"seed{seed}" / "reproduce.json").write_text(json.dumps(
+            {"robot": "agile", "budget_scale": 1.0, "overrides": tiny, "seed": seed, "runs": {}}))  # fmt: skip
+
+    study_seed(0)
+    shutil.rmtree(study_out / "seed0" / "adversary")  # still the study's first row: no held-out set yet
+    text = budget_curve.run_budget_curve(out, study_out, rows=["cone"], scales=[0.5], seeds=[0], train_only=True)
+    assert "rerun without --train-only" in text, text
+    assert json.loads((out / "scale0.5" / "seed0" / "reproduce.json").read_text())["runs"]["cone"]["finished"]
+    assert not (out / "evaluations").exists()
+    with pytest.raises(ValueError, match="seed 0's pi_adversary has not finished"):
+        budget_curve.run_budget_curve(out, study_out, rows=["cone"], scales=[0.5], seeds=[0], episodes=2)
+
+    shutil.rmtree(study_out / "seed0")
+    study_seed(0)
+    tiny_br = BestResponseConfig(escapees=1, popsize=4, iterations=1, test_episodes=2, hidden=(8,))
+    args = dict(rows=["cone"], scales=[0.5], seeds=[0, 1], episodes=2, best_response=tiny_br, workers=1)
+    budget_curve.run_budget_curve(out, study_out, **args)
+    path = out / "evaluations" / "pi_cone_scale0.5_seed0.json"
+    first = json.loads(path.read_text())
+    assert first["pooled_seeds"] == [0] and first["scale"] == 0.5
+    path.write_text(json.dumps({**first, "sine_fast": -1.0}))  # marks the tests that must not run again
+    budget_curve.run_budget_curve(out, study_out, **args)
+    assert json.loads(path.read_text())["sine_fast"] == -1.0  # the same pool: nothing tested again
+    study_seed(1)
+    budget_curve.run_budget_curve(out, study_out, **args)
+    again = json.loads(path.read_text())
+    assert again["pooled_seeds"] == [0, 1] and again["sine_fast"] == -1.0
+    assert again["best_response"] == first["best_response"]
