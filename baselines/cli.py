@@ -214,8 +214,9 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _study(args: argparse.Namespace) -> int:
     study = _baselines_module("study")
     seeds = study.parse_seeds(args.seeds)
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
     print(study.run_study(args.out, args.robot, seeds, args.budget_scale, args.set, args.episodes,
-                          args.best_response, args.workers))  # fmt: skip
+                          args.best_response, args.workers, variants))  # fmt: skip
     return 0
 
 
@@ -382,6 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--best-response", choices=("study", "smoke"), default="study",
                     help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 100 iterations)")  # fmt: skip
     st.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
+    st.add_argument("--variants", default="", help="variants of a row beyond the paper to train and test too, "
+                    "comma-separated (chase_escape_baselines.study.VARIANTS)")  # fmt: skip
     st.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of every CMA-ES run's config")  # fmt: skip
     st.set_defaults(func=_study)

@@ -8,7 +8,8 @@ them, each a run of CMA iterations (ask -> evaluate through the executor -> tell
   Algorithm 1: the static zigzag escapee pi_a^0) or, in the ``learned`` scenario, against
   adversaries sampled from the ensemble (which starts as pi_a^0 plus any ``extra_escapees`` by
   name; ``cmaes-single``: only the newest trained adversary), the chaser warm-started from the
-  previous mean;
+  previous mean; the paper samples them uniformly, ``ensemble_sampling="pfsp"`` by
+  :func:`pfsp_weights`;
 - escape stages (LearnToEscape) train K escapees from random weights, each with its own d_min
   from (0.5, 1.0], in ``escape`` mode (a fall does not end the episode), side by side; a random
   split sends K - H of them to the ensemble and H to the held-out set.
@@ -24,7 +25,7 @@ killed run exactly: the resumed run's numbers equal an uninterrupted run's.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,22 @@ from .run_folder import RunFolder, eval_metrics
 from .stages import Stage, plan_stages
 
 EVAL_SEED = 1_000_000  # evaluation episodes use seeds of their own, the same at every evaluation
+#: PFSP's weighting (prioritised fictitious self-play, Vinyals et al. 2019, AlphaStar's "hard"
+#: f(c) = (1 - c)^p): adversaries the chaser catches least are met most
+PFSP_POWER = 2.0
+#: the least weight an adversary keeps, so that one the chaser always catches is still met now and
+#: then and its catch rate stays current
+PFSP_FLOOR = 0.05
+
+
+def pfsp_weights(catch_rates: Sequence[float | None]) -> np.ndarray:
+    """The probability of meeting each adversary in ``ensemble_sampling="pfsp"``: ``max((1 - c)^2,
+    PFSP_FLOOR)`` normalised, with ``c`` the chaser's catch rate (0-1) against it in the latest
+    chase iteration that met it (``None``, never met: 0, so that a new adversary is met soon). The
+    rate is the share of that iteration's episodes against it (every candidate's) with a catch."""
+    c = np.array([0.0 if r is None else float(r) for r in catch_rates])
+    w = np.maximum((1.0 - c) ** PFSP_POWER, PFSP_FLOOR)
+    return w / w.sum()
 
 
 @dataclass
@@ -77,6 +94,7 @@ class TrainState:
     seconds: float = 0.0
     obs_rms: RunningMeanStd | None = None  # the chaser's observation statistics (obs_norm)
     algo: str = ""  # which trainer wrote it (checked on resume)
+    opponent_catch: dict[str, float] = field(default_factory=dict)  # pfsp: latest catch rate per adversary
 
     def to_tree(self) -> dict[str, Any]:
         """The state as plain data for :mod:`.checkpoint_format` (no object is pickled)."""
@@ -88,6 +106,7 @@ class TrainState:
             "escape_cmas": [cmaes_to_tree(c) for c in self.escape_cmas], "escape_d_mins": list(self.escape_d_mins),
             "ensemble": [vars(a) for a in self.ensemble], "heldout": [vars(a) for a in self.heldout],
             "log": self.log, "steps": self.steps, "seconds": self.seconds, "algo": self.algo,
+            "opponent_catch": dict(self.opponent_catch),
             "obs_rms": None if rms is None else {"count": rms.count, "mean": rms.mean, "m2": rms.m2},
         }  # fmt: skip
 
@@ -106,6 +125,8 @@ class TrainState:
             [float(d) for d in tree["escape_d_mins"]], [Adversary(**a) for a in tree["ensemble"]],
             [Adversary(**a) for a in tree["heldout"]], tree["log"], int(tree["steps"]), float(tree["seconds"]),
             rms, str(tree["algo"]),
+            # checkpoints written before ensemble_sampling have none (their runs sampled uniformly)
+            {str(k): float(v) for k, v in tree.get("opponent_catch", {}).items()},
         )  # fmt: skip
 
 
@@ -253,7 +274,15 @@ class CMAESTrainer:
             s.chaser_cma = CMAES(s.chaser_params, sigma, c.chaser_popsize, int(s.rng.integers(2**31)),
                                  c.diagonal, c.mirrored, c.mean_lr)  # fmt: skip
         opponents = self.chase_opponents(stage)
-        pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents)))) for _ in range(c.chase_rollouts)]
+        # pfsp needs a choice to weigh: a still target (generation 1) samples as the paper does
+        pfsp = c.ensemble_sampling == "pfsp" and stage.scenario == "learned" and len(opponents) > 1
+        if pfsp:
+            weights = pfsp_weights([s.opponent_catch.get(a.name) for a in opponents])
+            pairs = [(int(s.rng.integers(2**31)), int(s.rng.choice(len(opponents), p=weights)))
+                     for _ in range(c.chase_rollouts)]  # fmt: skip
+        else:
+            pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents))))
+                     for _ in range(c.chase_rollouts)]  # fmt: skip
         env_kw = dict(
             self.cfg.env_kwargs(stage.scenario, "chase"), max_steps=c.chase_episode_steps(self._chase_count())
         )
@@ -276,6 +305,12 @@ class CMAESTrainer:
                 if e.obs_stats is not None:
                     s.obs_rms.update(*e.obs_stats)
         row = _fitness_row(fitness, episodes)
+        if pfsp:
+            row["pfsp_weights"] = weights.tolist()
+            caught = np.array([e.catches > 0 for e in episodes]).reshape(len(candidates), len(pairs))
+            for j in sorted({a for _, a in pairs}):
+                played = [k for k, (_, a) in enumerate(pairs) if a == j]
+                s.opponent_catch[opponents[j].name] = float(caught[:, played].mean())
         row["cma_seconds"] = time.perf_counter() - t_cma + ask_seconds
         row["eval_seconds"] = t_eval
         row["sigma"] = s.chaser_cma.sigma

@@ -73,6 +73,8 @@ class ConfigMixin:
 
 #: the CMA-ES chaser's policy classes (``policy=``)
 POLICIES = ("mlp", "gait", "foot-gait")
+#: how the chase stages of Algorithm 1 sample the ensemble (``ensemble_sampling=``)
+ENSEMBLE_SAMPLING = ("uniform", "pfsp")
 
 ENV_HELP = {
     "chaser": "chaser robot: laikago, unicycle or agile",
@@ -155,6 +157,12 @@ class CMAESConfig(EnvConfig):
     )
     diagonal: bool = _f(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
     chase_rollouts: int = _f(8, "rollouts per chaser candidate, each against a sampled adversary")
+    ensemble_sampling: str = _f(
+        "uniform",
+        "how Algorithm 1's chase stages sample adversaries from the ensemble: uniform (the paper's) or "
+        "pfsp (prioritised fictitious self-play: weight (1 - c)^2 with c the chaser's latest catch rate "
+        "against the adversary, floored; not in the paper)",
+    )
     escape_rollouts: int = _f(1, "rollouts per escapee candidate")
     escape_d_min_range: tuple[float, float] = _f((0.5, 1.0), "each escapee's d_min is drawn from (low, high]")
     escapee_forward: bool = _f(
@@ -225,6 +233,8 @@ class CMAESConfig(EnvConfig):
             )
         if not 0 <= self.heldout_per_generation < max(self.escapees_per_generation, 1):
             raise ValueError("heldout_per_generation: expected fewer held-out than trained escapees per generation")
+        if self.ensemble_sampling not in ENSEMBLE_SAMPLING:
+            raise ValueError(f"ensemble_sampling: expected one of {ENSEMBLE_SAMPLING}, got {self.ensemble_sampling!r}")
         if self.policy not in POLICIES:
             raise ValueError(f"policy: expected one of {POLICIES}, got {self.policy!r}")
         if self.policy != "mlp" and self.chaser != "laikago":

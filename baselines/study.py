@@ -84,6 +84,12 @@ STUDY_OVERRIDES = ("escapee_forward=true", "warm_sigma0=0.03", "escape_iteration
 #: saturates (pi_circular and pi_zigzag catch 100 %; at 2.3 m/s they catch 54 % and 50 %, pi_cone 26 %,
 #: pursuit 4 %: docs/experiments/study_preset.md)
 FAST_SINE = Sine(speed=2.3)
+#: variants of a row beyond the paper (issue 23, deliverable 6), each ``name: (row, overrides)``: the
+#: row trained again with the study's preset, budget and seed plus ``overrides``, in
+#: ``out/variants/<name>/seed<s>/``, and tested as the study's rows are, as ``pi_<row>_<name>``.
+#: ``pfsp``: Algorithm 1 meeting the adversaries its chaser catches least most often (prioritised
+#: fictitious self-play, ``CMAESConfig.ensemble_sampling``)
+VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {"pfsp": ("adversary", ("ensemble_sampling=pfsp",))}
 #: MADDPG / MATD3 budgets in episodes (scaled by ``--budget-scale``): what each reached in
 #: pi_adversary's 443 s of training on the idle 2-core machine (docs/results/agile_reproduction_360_seed1),
 #: fixed so that a busy machine changes the study's wall-clock, not its results
@@ -136,16 +142,37 @@ def study_best_response(best_response: str | BestResponseConfig, robot: str, bud
     return dataclasses.replace(br, forward=reproduce.cmaes_config(robot, budget_scale, overrides).escapee_forward)
 
 
+def variant_folder(out: Path, name: str, seed: int) -> Path:
+    """Where variant ``name`` (of ``VARIANTS``) of seed ``seed`` trains: a ``reproduce`` folder."""
+    return out / "variants" / name / f"seed{seed}"
+
+
+def chasers_of_seed(out: Path, robot: str, seed: int, variants: Sequence[str] = ()) -> list[paper_tables.ChaserEntry]:
+    """The chasers the study tests for ``seed``: its rows (``reproduce.chaser_rows``) and each
+    trained variant of ``variants`` (labelled ``pi_<row>_<name>``)."""
+    entries = reproduce.chaser_rows(out / f"seed{seed}", robot)
+    for name in variants:
+        row = VARIANTS[name][0]
+        path = variant_folder(out, name, seed) / row / "chaser.npz"
+        if path.exists():
+            entries.append(paper_tables.chaser_entry(f"pi_{row}_{name}={path}"))
+    return entries
+
+
 def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
               overrides: Sequence[str] = (), episodes: int = 100, best_response: str | BestResponseConfig = "study",
-              workers: int = 2) -> str:  # fmt: skip
-    """Per seed: train every row (resuming), then test each chaser on what its own seed gives; then
-    unseen catch on the pooled held-out sets of ``seeds``; then the aggregate. Every result is a
-    file under ``out/evaluations`` written once, so a rerun continues where it stopped and a
-    partial study already aggregates the seeds it has."""
+              workers: int = 2, variants: Sequence[str] = ()) -> str:  # fmt: skip
+    """Per seed: train every row (resuming) and each of ``variants`` (``VARIANTS`` names), then test
+    each chaser on what its own seed gives (a variant's own-seed unseen test uses the seed's
+    pi_adversary's held-out set, as every row's does); then unseen catch on the pooled held-out sets
+    of ``seeds``; then the aggregate. Every result is a file under ``out/evaluations`` written once,
+    so a rerun continues where it stopped and a partial study already aggregates the seeds it has."""
     from chase_escape.runtime.executors import make_executor
 
     out = Path(out)
+    unknown = sorted(set(variants) - set(VARIANTS))
+    if unknown:
+        raise ValueError(f"variants: expected some of {sorted(VARIANTS)}, got {unknown}")
     overrides = [*STUDY_OVERRIDES, *overrides]
     br = study_best_response(best_response, robot, budget_scale, overrides)
     evaluations = out / "evaluations"
@@ -154,8 +181,13 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
         for seed in seeds:
             print(f"=== seed {seed}", flush=True)
             reproduce.train_all(out / f"seed{seed}", robot, budget_scale, overrides, seed, ACTOR_CRITIC_EPISODES)
+            for name in variants:
+                row, extra = VARIANTS[name]
+                print(f"=== variant {name} of seed {seed}", flush=True)
+                reproduce.train_all(variant_folder(out, name, seed), robot, budget_scale, [*overrides, *extra], seed,
+                                    rows=[row])  # fmt: skip
             own_heldout = pooled_heldout(out, [seed])[seed]
-            for entry in reproduce.chaser_rows(out / f"seed{seed}", robot):
+            for entry in chasers_of_seed(out, robot, seed, variants):
                 path = evaluations / f"{entry.label}_seed{seed}.json"
                 if path.exists():
                     continue
@@ -165,7 +197,7 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
                 atomic_write_bytes(path, json.dumps(result, indent=1).encode())
         heldout = pooled_heldout(out, list(seeds))
         for seed in seeds:
-            for entry in reproduce.chaser_rows(out / f"seed{seed}", robot):
+            for entry in chasers_of_seed(out, robot, seed, variants):
                 path = evaluations / f"{entry.label}_seed{seed}.json"
                 result = json.loads(path.read_text())
                 if result.get("pooled_seeds") == sorted(heldout):
@@ -195,9 +227,10 @@ IN_PROGRESS_SKIP = ("tb", ".lock")
 
 def export(out: str | Path, dest: str | Path, command: str, machine: str,
            in_progress: bool = False) -> list[dict[str, Any]]:  # fmt: skip
-    """Copy the study's finished rows, evaluations and aggregate from ``out`` into ``dest`` (for a
-    commit; copying ``dest`` back to ``out`` and rerunning the study command resumes it), and
-    return a manifest entry for every policy copied (``docs/results/manifest.json``).
+    """Copy the study's finished rows (its seeds' and its variants'), evaluations and aggregate
+    from ``out`` into ``dest`` (for a commit; copying ``dest`` back to ``out`` and rerunning the
+    study command resumes it), and return a manifest entry for every policy copied
+    (``docs/results/manifest.json``).
     ``in_progress``: also copy each row that has a checkpoint but has not finished, resume state
     included (stop the study first), so that the rerun continues it instead of starting it over;
     its policies get no manifest entry until it has finished."""
@@ -207,6 +240,10 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
     entries = []
     for folder in sorted(out.glob("seed*")):
         entries += export_run_folder(folder, dest / folder.name, "claim study", command, machine, in_progress)
+    for folder in sorted(out.glob("variants/*/seed*")):
+        name, preset = folder.parent.name, f"+ study.STUDY_OVERRIDES + study.VARIANTS[{folder.parent.name!r}]"
+        entries += export_run_folder(folder, dest / folder.relative_to(out), f"claim study, variant {name}", command,
+                                     machine, in_progress, preset)  # fmt: skip
     if (out / "evaluations").is_dir():
         shutil.rmtree(dest / "evaluations", ignore_errors=True)
         shutil.copytree(out / "evaluations", dest / "evaluations")
@@ -216,11 +253,12 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
     return entries
 
 
-def export_run_folder(folder: Path, target: Path, name: str, command: str, machine: str,
-                      in_progress: bool = False) -> list[dict[str, Any]]:  # fmt: skip
+def export_run_folder(folder: Path, target: Path, name: str, command: str, machine: str, in_progress: bool = False,
+                      preset: str = "+ study.STUDY_OVERRIDES") -> list[dict[str, Any]]:  # fmt: skip
     """One ``reproduce`` folder's part of :func:`export`: its finished rows without their resume
     state (and, ``in_progress``, its unfinished rows with it) copied to ``target``, and a manifest
-    entry named ``"<name>, seed <s>, <row>: <file>"`` for each policy of a finished row."""
+    entry named ``"<name>, seed <s>, <row>: <file>"`` for each policy of a finished row (its preset:
+    the robot's, then ``preset``)."""
     import shutil
 
     # a seed whose first row is still training has no reproduce.json yet
@@ -249,7 +287,7 @@ def export_run_folder(folder: Path, target: Path, name: str, command: str, machi
             robot = "dotbot" if role == "escapee" else status["robot"]
             entries.append({"name": f"{name}, seed {status['seed']}, {row}: {npz.relative_to(target / row)}",
                             "path": str(npz), "role": role, "robot": robot,
-                            "trainer": run["algo"], "preset": f"{status['robot']} + study.STUDY_OVERRIDES",
+                            "trainer": run["algo"], "preset": f"{status['robot']} {preset}",
                             "command": command, "env_steps": run["env_steps"], "wall_clock_s": run["wall_clock_s"],
                             "machine": machine})  # fmt: skip
     return entries
@@ -263,14 +301,21 @@ def aggregate(out: str | Path, reps: int = statistics.REPS) -> str:
         raise ValueError(f"{out}: no evaluations/ yet: run the study first")
     rows = sorted({r["row"] for r in results}, key=lambda r: (r != REFERENCE, r))
     seeds = sorted({r["seed"] for r in results})
+    variants = [f"pi_{row}_{name}" for name, (row, _) in VARIANTS.items() if f"pi_{row}_{name}" in rows]
     tables: dict[str, list[dict]] = {}
+    variant_tables: dict[str, dict[str, list[dict]]] = {}
     for metric in METRICS:
         scores = {row: [[r[metric]] for r in results if r["row"] == row and metric in r] for row in rows}
         usable = {row: s for row, s in scores.items() if len(s) >= 2}
         if REFERENCE in usable:
             tables[metric] = statistics.summary_table(usable, REFERENCE, reps=reps)
+        for variant in variants:  # the same comparison with the variant in pi_adversary's place
+            if variant in usable:
+                variant_tables.setdefault(variant, {})[metric] = statistics.summary_table(usable, variant, reps=reps)
     summary = {"seeds": seeds, "rows": rows, "metrics": METRICS, "tables": tables, "reference": REFERENCE,
                "per_run": [{k: r[k] for k in ("row", "seed", *METRICS) if k in r} for r in results]}  # fmt: skip
+    if variant_tables:
+        summary["variant_tables"] = variant_tables
     atomic_write_bytes(out / "aggregate.json", json.dumps(summary, indent=1).encode())
     text = _markdown(summary)
     atomic_write_bytes(out / "aggregate.md", text.encode())
@@ -294,6 +339,15 @@ def _markdown(summary: dict[str, Any]) -> str:
             parts.append(f"| {r['row']} | {r['runs']} | {r['mean']:.1f} [{r['mean_ci'][0]:.1f}, {r['mean_ci'][1]:.1f}] "
                          f"| {r['iqm']:.1f} [{r['iqm_ci'][0]:.1f}, {r['iqm_ci'][1]:.1f}] | {p_text} "
                          f"| {n_text} |")  # fmt: skip
+    for variant, by_metric in summary.get("variant_tables", {}).items():
+        parts.append(f"\n### {variant} in {REFERENCE}'s place\n\nP = P({variant} > row) with its interval, n as "
+                     "above.\n\n| metric | row | P [95 % CI] | n |\n|---|---|---|---|")  # fmt: skip
+        for metric, table in by_metric.items():
+            for r in table:
+                if r["row"] != variant:
+                    lo, hi = r[f"p_{variant}_better_ci"]
+                    parts.append(f"| {metric} | {r['row']} | {r[f'p_{variant}_better']:.2f} [{lo:.2f}, {hi:.2f}] "
+                                 f"| {r.get('seeds_needed') or '-'} |")  # fmt: skip
     return "\n".join(parts) + "\n"
 
 
@@ -328,7 +382,9 @@ __all__ = [
     "ACTOR_CRITIC_EPISODES",
     "METRICS",
     "STUDY_OVERRIDES",
+    "VARIANTS",
     "aggregate",
+    "chasers_of_seed",
     "evaluate_own",
     "evaluate_pooled",
     "export",
@@ -336,4 +392,5 @@ __all__ = [
     "parse_seeds",
     "pooled_heldout",
     "run_study",
+    "variant_folder",
 ]

@@ -22,6 +22,7 @@ from chase_escape.robots.laikago_kinematics import joint_angles, toe_positions
 from chase_escape.runtime.rollouts import play
 from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.cmaes import CMAES
+from chase_escape_baselines.cmaes_trainer import pfsp_weights
 from chase_escape_baselines.config import CMAESConfig
 from chase_escape_baselines.presets import preset
 
@@ -117,7 +118,8 @@ def test_new_config_fields_are_checked_before_any_folder_exists(tmp_path):
              "mirrored=true,chaser_popsize=7": "even population", "action_repeat=0": "action_repeat",
              "warm_sigma0=-1": "warm_sigma0", "curriculum_iterations=-1": "curriculum_iterations",
              "curriculum_iterations=10,curriculum_start_steps=0": "curriculum_start_steps",
-             "curriculum_iterations=10,curriculum_start_steps=200": "curriculum_start_steps"}  # fmt: skip
+             "curriculum_iterations=10,curriculum_start_steps=200": "curriculum_start_steps",
+             "ensemble_sampling=league": "ensemble_sampling: expected one of"}  # fmt: skip
     for assignment, message in cases.items():
         with pytest.raises(ValueError, match=message):
             preset("smoke").override(assignment.split(","))
@@ -139,6 +141,38 @@ def test_later_generations_restart_cma_at_warm_sigma0(tmp_path, warm_sigma0, exp
     # one tell moves sigma by a bounded factor (pycma's cumulative step-size adaptation), far below 10x
     assert gen1_sigma[0] == pytest.approx(0.1, rel=0.5)
     assert trainer.state.log[-1]["sigma"] == pytest.approx(expected, rel=0.5)
+
+
+# --- prioritised sampling of the ensemble --------------------------------------------------------
+def test_pfsp_weighs_each_adversary_by_how_rarely_the_chaser_catches_it():
+    # (1 - c)^2, floored at 0.05, normalised; never met counts as never caught
+    expected = np.array([1.0, 1.0, 0.25, 0.05, 0.05]) / 2.35
+    np.testing.assert_allclose(pfsp_weights([None, 0.0, 0.5, 0.9, 1.0]), expected)
+
+
+def test_pfsp_samples_the_learned_stage_by_catch_rate_and_leaves_generation_1_as_the_paper_does(tmp_path):
+    uniform, pfsp = preset("smoke"), preset("smoke", ensemble_sampling="pfsp", chase_rollouts=6)
+    first = uniform.chase_iterations[0]
+    runs = {}
+    for name, cfg in (("uniform", dataclasses.replace(uniform, chase_rollouts=6)), ("pfsp", pfsp)):
+        trainer = make_algorithm("cmaes-adversarial", cfg, tmp_path / name)
+        trainer.train(max_iterations=first + cfg.escape_iterations)  # generation 1 and its escape stage
+        runs[name] = trainer
+    strip = ("seconds", "cma_seconds", "eval_seconds", "charts/SPS", "total_seconds")
+    logs = [[{k: v for k, v in r.items() if k not in strip} for r in t.state.log] for t in runs.values()]
+    assert logs[0] == logs[1]  # a still target: the same draws, the same run
+    trainer = runs["pfsp"]
+    names = [a.name for a in trainer.state.ensemble]
+    assert names == ["static", "gen1_escapee0"] or names == ["static", "gen1_escapee1"], names
+    trainer.state.opponent_catch = {"static": 1.0}  # as if the chaser caught pi_a^0 every time
+    trainer.train(max_iterations=1)
+    row = trainer.state.log[-1]
+    assert row["generation"] == 2 and row["pfsp_weights"] == pytest.approx([0.05 / 1.05, 1.0 / 1.05])
+    met = trainer.state.opponent_catch
+    assert names[1] in met or met["static"] != 1.0  # what it met was measured again
+    assert all(0.0 <= c <= 1.0 for c in met.values())
+    for t in runs.values():
+        t.close()
 
 
 # --- action repeat -------------------------------------------------------------------------------

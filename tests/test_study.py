@@ -144,3 +144,63 @@ def test_export_copies_finished_rows_without_their_resume_state(tmp_path):
     assert not (dest / "seed1").exists()
     study.export(out, dest, "chase-escape study", "test machine", in_progress=True)
     assert sorted(p.name for p in (dest / "seed1").rglob("*")) == ["adversary", "checkpoint.npz"]
+
+
+def test_a_variant_is_compared_with_every_row_in_pi_adversarys_place(tmp_path):
+    for seed, (adv, cone, pfsp) in enumerate([(70.0, 60.0, 90.0), (80.0, 65.0, 85.0), (75.0, 50.0, 95.0)]):
+        _write(tmp_path, "pi_adversary", seed, unseen_pooled=adv)
+        _write(tmp_path, "pi_cone", seed, unseen_pooled=cone)
+        _write(tmp_path, "pi_adversary_pfsp", seed, unseen_pooled=pfsp)
+    text = study.aggregate(tmp_path, reps=300)
+    summary = json.loads((tmp_path / "aggregate.json").read_text())
+    pooled = {r["row"]: r for r in summary["variant_tables"]["pi_adversary_pfsp"]["unseen_pooled"]}
+    assert pooled["pi_cone"]["p_pi_adversary_pfsp_better"] == 1.0  # every variant seed above every cone seed
+    assert pooled["pi_adversary"]["p_pi_adversary_pfsp_better"] == 1.0
+    assert {r["row"]: r["mean"] for r in summary["tables"]["unseen_pooled"]}["pi_adversary_pfsp"] == 90.0
+    assert "### pi_adversary_pfsp in pi_adversary's place" in text
+    assert "| unseen_pooled | pi_cone | 1.00 [1.00, 1.00] |" in text
+    # without a variant's results the aggregate is as before: no such section
+    for p in (tmp_path / "evaluations").glob("pi_adversary_pfsp_*"):
+        p.unlink()
+    study.aggregate(tmp_path, reps=300)
+    assert "variant_tables" not in json.loads((tmp_path / "aggregate.json").read_text())
+
+
+@pytest.mark.slow
+def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_path):
+    """A seed whose rows have finished (a random pi_adversary with its held-out set stands in for
+    them): ``variants=["pfsp"]`` trains pi_adversary again with PFSP sampling at the study's
+    preset, tests it as the rows are tested, on the pooled set too, and exports it."""
+    out, rng = tmp_path / "study", np.random.default_rng(4)
+    adversary = out / "seed0" / "adversary"
+    (adversary / "heldout").mkdir(parents=True)
+    MLPPolicy.random(5, 2, rng, 0.5, metadata={"robot": "agile", "role": "chaser"}).save(adversary / "chaser.npz")
+    for k in range(2):
+        MLPPolicy.random(3, 2, rng, 0.5, metadata={"robot": "dotbot", "role": "escapee"}).save(
+            adversary / "heldout" / f"gen2_escapee{k}.npz"
+        )
+    from chase_escape_baselines import reproduce
+
+    done = {"algo": "cmaes-adversarial", "finished": True, "env_steps": 1, "wall_clock_s": 1.0}
+    rows = {row: done for row in (*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS)}
+    for row in rows:
+        (out / "seed0" / row).mkdir(exist_ok=True)
+    (out / "seed0" / "reproduce.json").write_text(json.dumps({"robot": "agile", "seed": 0, "runs": rows}))
+    tiny = ["chase_iterations=1,2,2", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
+            "chase_rollouts=2", "max_steps=50", "eval_episodes=1", "executor=serial"]  # fmt: skip
+    br = BestResponseConfig(escapees=1, popsize=4, iterations=1, test_episodes=2, hidden=(8,))
+    with pytest.raises(ValueError, match=r"variants: expected some of \['pfsp'\], got \['league'\]"):
+        study.run_study(out, seeds=[0], overrides=tiny, variants=["league"])
+    study.run_study(out, seeds=[0], overrides=tiny, episodes=2, best_response=br, workers=1, variants=["pfsp"])
+    folder = study.variant_folder(out, "pfsp", 0)
+    record = json.loads((folder / "reproduce.json").read_text())
+    assert "ensemble_sampling=pfsp" in record["overrides"] and record["runs"]["adversary"]["finished"]
+    log = [json.loads(line) for line in (folder / "adversary" / "metrics.jsonl").read_text().splitlines()]
+    assert all(("pfsp_weights" in r) == (r["kind"] == "chase" and r["generation"] > 1) for r in log)
+    result = json.loads((out / "evaluations" / "pi_adversary_pfsp_seed0.json").read_text())
+    assert result["row"] == "pi_adversary_pfsp" and result["pooled_seeds"] == [0]
+    assert {"unseen_own", "sine", "sine_fast", "best_response_held"} <= set(result)
+    entries = study.export(out, tmp_path / "commit", "chase-escape study", "test machine")
+    variant = [e for e in entries if e["name"].startswith("claim study, variant pfsp, seed 0, adversary: ")]
+    assert variant and all("VARIANTS['pfsp']" in e["preset"] for e in variant)
+    assert (tmp_path / "commit" / "variants" / "pfsp" / "seed0" / "adversary" / "chaser.npz").exists()

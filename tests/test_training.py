@@ -81,7 +81,7 @@ def _train_cmd(out, *extra):
 
 LEVERS = ("--set", "obs_norm=true", "--set", "mirrored=true", "--set", "action_repeat=2", "--set", "mean_lr=0.8",
           "--set", "curriculum_iterations=6", "--set", "curriculum_start_steps=20",
-          "--set", "progress_discount=gains")  # fmt: skip
+          "--set", "progress_discount=gains", "--set", "ensemble_sampling=pfsp")  # fmt: skip
 GAIT = ("--set", "chaser=laikago", "--set", "policy=gait", "--set", "symmetry_weight=0", "--set", "max_steps=30",
         "--set", "fall_penalty=1", *LEVERS)  # fmt: skip
 
