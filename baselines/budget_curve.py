@@ -192,8 +192,6 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
     (for a commit; copying ``dest`` back to ``out`` and rerunning the command resumes it), as
     :func:`.study.export` does for the study; manifest entries named ``"budget curve <x>x, seed <s>,
     <row>: <file>"``."""
-    import shutil
-
     out, dest = Path(out), Path(dest)
     entries = []
     for scale_folder in sorted(out.glob("scale*")):
@@ -201,12 +199,7 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
         for folder in sorted(scale_folder.glob("seed*")):
             entries += study.export_run_folder(folder, dest / scale_folder.name / folder.name, f"budget curve {scale}x",
                                                command, machine, in_progress)  # fmt: skip
-    if (out / "evaluations").is_dir():
-        shutil.rmtree(dest / "evaluations", ignore_errors=True)
-        shutil.copytree(out / "evaluations", dest / "evaluations")
-    for name in ("budget_curve.json", "budget_curve.md", "budget_curve.png"):
-        if (out / name).exists():
-            shutil.copy2(out / name, dest / name)
+    study.export_tables(out, dest, ("budget_curve.json", "budget_curve.md", "budget_curve.png"))
     return entries
 
 

@@ -234,7 +234,6 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
     ``in_progress``: also copy each row that has a checkpoint but has not finished, resume state
     included (stop the study first), so that the rerun continues it instead of starting it over;
     its policies get no manifest entry until it has finished."""
-    import shutil
 
     out, dest = Path(out), Path(dest)
     entries = []
@@ -244,13 +243,21 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
         name, preset = folder.parent.name, f"+ study.STUDY_OVERRIDES + study.VARIANTS[{folder.parent.name!r}]"
         entries += export_run_folder(folder, dest / folder.relative_to(out), f"claim study, variant {name}", command,
                                      machine, in_progress, preset)  # fmt: skip
+    export_tables(out, dest, ("aggregate.json", "aggregate.md", "aggregate.png"))
+    return entries
+
+
+def export_tables(out: Path, dest: Path, names: Sequence[str]) -> None:
+    """The export's evaluation files (``out/evaluations``, replacing ``dest``'s) and the tables
+    ``names`` made from them, those that exist, copied into ``dest``."""
+    import shutil
+
     if (out / "evaluations").is_dir():
         shutil.rmtree(dest / "evaluations", ignore_errors=True)
         shutil.copytree(out / "evaluations", dest / "evaluations")
-    for name in ("aggregate.json", "aggregate.md", "aggregate.png"):
+    for name in names:
         if (out / name).exists():
             shutil.copy2(out / name, dest / name)
-    return entries
 
 
 def export_run_folder(folder: Path, target: Path, name: str, command: str, machine: str, in_progress: bool = False,
@@ -389,6 +396,7 @@ __all__ = [
     "evaluate_pooled",
     "export",
     "export_run_folder",
+    "export_tables",
     "parse_seeds",
     "pooled_heldout",
     "run_study",
