@@ -96,8 +96,7 @@ def run_budget_curve(out: str | Path, study_out: str | Path, rows: Sequence[str]
                         print(f"== pooled unseen test of {entry.label} ({_scale_name(scale)}, seed {seed})", flush=True)
                         executor = executor or make_executor("pool", workers=workers)
                         pooled = study.evaluate_pooled(entry, robot, heldout, episodes, executor)
-                        result.update(unseen_pooled=pooled["catch_rate"], pooled_seeds=sorted(heldout))
-                        result["fall_rates"]["unseen_pooled"] = pooled["fall_rate"]
+                        result = study.record_pooled(result, pooled, heldout)
                     else:
                         print(f"== testing {entry.label} ({_scale_name(scale)}, seed {seed})", flush=True)
                         executor = executor or make_executor("pool", workers=workers)
@@ -120,11 +119,11 @@ def evaluate_point(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldo
     pooled = study.evaluate_pooled(entry, robot, heldout, episodes, executor)
     fast = study.fast_sine_test(entry, robot, episodes, executor)
     br_result = study.best_response_test(entry, robot, seed, br, executor)
-    return {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes, "spec": entry.spec,
-            "unseen_pooled": pooled["catch_rate"], "pooled_seeds": sorted(heldout),
-            "sine_fast": fast["catch_rate"], "best_response_escape": br_result["escape_rate"],
-            "best_response_held": 100.0 - br_result["escape_rate"], "best_response": br_result,
-            "fall_rates": {"unseen_pooled": pooled["fall_rate"], "sine_fast": fast["fall_rate"]}}  # fmt: skip
+    result = {"row": entry.label, "seed": seed, "robot": robot, "episodes": episodes, "spec": entry.spec,
+              "sine_fast": fast["catch_rate"], "best_response_escape": br_result["escape_rate"],
+              "best_response_held": 100.0 - br_result["escape_rate"], "best_response": br_result,
+              "fall_rates": {"sine_fast": fast["fall_rate"]}}  # fmt: skip
+    return study.record_pooled(result, pooled, heldout)
 
 
 def _points(out: Path, study_out: Path, rows: Sequence[str], seeds: Sequence[int]) -> list[dict[str, Any]]:

@@ -134,6 +134,14 @@ def evaluate_pooled(entry: paper_tables.ChaserEntry, robot: str, heldout: dict[i
     return paper_tables.unseen_test([entry], pooled, episodes, executor, robot)["rows"][entry.label]
 
 
+def record_pooled(result: dict[str, Any], pooled: dict[str, Any], heldout: dict[int, list[str]]) -> dict[str, Any]:
+    """``result`` with ``evaluate_pooled``'s outcome on ``heldout``: its catch rate, fall rate and
+    the pool it was tested on (which seeds, how many adversaries), so that a grown pool is seen."""
+    return {**result, "unseen_pooled": pooled["catch_rate"], "pooled_seeds": sorted(heldout),
+            "pooled_adversaries": sum(len(v) for v in heldout.values()),
+            "fall_rates": {**result.get("fall_rates", {}), "unseen_pooled": pooled["fall_rate"]}}  # fmt: skip
+
+
 def study_best_response(best_response: str | BestResponseConfig, robot: str, budget_scale: float,
                         overrides: Sequence[str]) -> BestResponseConfig:  # fmt: skip
     """The best-response budget (a ``best_response.PRESETS`` name or a config), reading the dot-bot
@@ -204,13 +212,7 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
                     continue
                 print(f"== pooled unseen test of {entry.label} of seed {seed}", flush=True)
                 executor = executor or make_executor("pool", workers=workers)
-                pooled = evaluate_pooled(entry, robot, heldout, episodes, executor)
-                result.update(
-                    unseen_pooled=pooled["catch_rate"],
-                    pooled_seeds=sorted(heldout),
-                    pooled_adversaries=sum(len(v) for v in heldout.values()),
-                )
-                result["fall_rates"]["unseen_pooled"] = pooled["fall_rate"]
+                result = record_pooled(result, evaluate_pooled(entry, robot, heldout, episodes, executor), heldout)
                 atomic_write_bytes(path, json.dumps(result, indent=1).encode())
     finally:
         if executor is not None:

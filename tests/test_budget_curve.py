@@ -154,8 +154,8 @@ def test_train_only_needs_no_pool_and_a_point_tested_on_a_smaller_pool_gets_its_
 
     shutil.rmtree(study_out / "seed0")
     study_seed(0)
-    tiny_br = BestResponseConfig(escapees=1, popsize=4, iterations=1, test_episodes=2, hidden=(8,))
-    args = dict(rows=["cone"], scales=[0.5], seeds=[0, 1], episodes=2, best_response=tiny_br, workers=1)
+    tiny_br = BestResponseConfig(escapees=1, popsize=4, iterations=1, test_episodes=1, hidden=(8,))
+    args = dict(rows=["cone"], scales=[0.5], seeds=[0, 1], episodes=1, best_response=tiny_br, workers=1)
     budget_curve.run_budget_curve(out, study_out, **args)
     path = out / "evaluations" / "pi_cone_scale0.5_seed0.json"
     first = json.loads(path.read_text())
@@ -167,4 +167,5 @@ def test_train_only_needs_no_pool_and_a_point_tested_on_a_smaller_pool_gets_its_
     budget_curve.run_budget_curve(out, study_out, **args)
     again = json.loads(path.read_text())
     assert again["pooled_seeds"] == [0, 1] and again["sine_fast"] == -1.0
+    assert (first["pooled_adversaries"], again["pooled_adversaries"]) == (2, 4)  # the study's record of its pool
     assert again["best_response"] == first["best_response"]

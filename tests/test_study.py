@@ -191,7 +191,7 @@ def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_pa
     br = BestResponseConfig(escapees=1, popsize=4, iterations=1, test_episodes=2, hidden=(8,))
     with pytest.raises(ValueError, match=r"variants: expected some of \['pfsp'\], got \['league'\]"):
         study.run_study(out, seeds=[0], overrides=tiny, variants=["league"])
-    study.run_study(out, seeds=[0], overrides=tiny, episodes=2, best_response=br, workers=1, variants=["pfsp"])
+    study.run_study(out, seeds=[0], overrides=tiny, episodes=1, best_response=br, workers=1, variants=["pfsp"])
     folder = study.variant_folder(out, "pfsp", 0)
     record = json.loads((folder / "reproduce.json").read_text())
     assert "ensemble_sampling=pfsp" in record["overrides"] and record["runs"]["adversary"]["finished"]
