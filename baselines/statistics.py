@@ -27,7 +27,8 @@ def iqm(scores: np.ndarray) -> float:
     """The interquartile mean of every score of the matrix: the mean of its middle 50 %.
 
     ``scipy.stats.trim_mean(scores, 0.25)``'s own steps (the same partition, slice and mean, so the
-    same bits) without its argument handling, which cost 20x the work in the bootstrap's 2000 calls."""
+    same bits) without its argument handling, which was most of the aggregate's time (2000 bootstrap
+    calls per interval: 26 s for the study's aggregate, 5 s without it)."""
     flat = np.asarray(scores, dtype=np.float64).ravel()
     cut = int(0.25 * flat.size)
     return float(np.mean(np.partition(flat, (cut, flat.size - cut - 1))[cut : flat.size - cut]))
