@@ -236,7 +236,6 @@ def export(out: str | Path, dest: str | Path, command: str, machine: str,
     ``in_progress``: also copy each row that has a checkpoint but has not finished, resume state
     included (stop the study first), so that the rerun continues it instead of starting it over;
     its policies get no manifest entry until it has finished."""
-
     out, dest = Path(out), Path(dest)
     entries = []
     for folder in sorted(out.glob("seed*")):
