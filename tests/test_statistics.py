@@ -23,6 +23,17 @@ def test_mean_and_iqm_of_a_hand_made_matrix():
     assert iqm(scores) == pytest.approx((2 + 10 + 11 + 12) / 4)
 
 
+def test_iqm_gives_scipys_trim_mean_to_the_bit():
+    """The committed aggregates were made with ``scipy.stats.trim_mean``; the faster ``iqm`` must
+    give the same floats, or regenerating them would change their digits."""
+    from scipy import stats
+
+    rng = np.random.default_rng(5)
+    for size in range(1, 40):
+        for scores in (rng.random(size), rng.integers(0, 5, (size, 2)) / 3, rng.normal(60, 20, (size, 3))):
+            assert iqm(scores) == float(stats.trim_mean(np.ravel(scores), 0.25)), scores
+
+
 def test_the_bootstrap_interval_covers_the_true_mean_of_a_known_distribution():
     rng = np.random.default_rng(3)
     samples = rng.normal(0.6, 0.1, size=(40, 2))  # 40 runs, 2 tasks, true mean 0.6
