@@ -17,8 +17,9 @@ The 1x points are the study's own results (its ``evaluations/``, pooled test inc
                                               redoes its pooled test if the pool has grown since)
     out/budget_curve.json, .md, .png          rebuilt from the folders alone
 
-x: the run's env steps (mean over seeds; pi_adversary's include its escapees' training, so at equal
-chase budget it sits to the right of the baselines); y: the mean over seeds with its 95 % stratified
+x: the chaser's env steps (mean over seeds, the chase iterations' steps from the row's
+``metrics.jsonl``, so equal budgets line up; the tables also give the run's env steps, which for
+pi_adversary include its escapees' training); y: the mean over seeds with its 95 % stratified
 bootstrap interval; and at each budget ``P(pi_adversary > row)`` with its interval (:mod:`.statistics`).
 """
 
@@ -127,24 +128,33 @@ def evaluate_point(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldo
 
 
 def _points(out: Path, study_out: Path, rows: Sequence[str], seeds: Sequence[int]) -> list[dict[str, Any]]:
-    """Every (row, scale, seed) result with its run's env steps: the curve's own files and, at
-    scale 1, the study's."""
+    """Every (row, scale, seed) result with its run's and its chaser's env steps: the curve's own
+    files and, at scale 1, the study's."""
     points = []
     for path in sorted((out / "evaluations").glob("*_scale*_seed*.json")):
         result = json.loads(path.read_text())
         folder = out / _scale_name(result["scale"]) / f"seed{result['seed']}"
-        points.append({**result, "env_steps": _env_steps(folder, result["row"])})
+        points.append({**result, **_steps(folder, result["row"])})
     for seed in seeds:
         for row in rows:
             path = study_out / "evaluations" / f"pi_{row}_seed{seed}.json"
             if path.exists():
                 result = json.loads(path.read_text())
-                points.append({**result, "scale": 1.0, "env_steps": _env_steps(study_out / f"seed{seed}", f"pi_{row}")})
+                points.append({**result, "scale": 1.0, **_steps(study_out / f"seed{seed}", f"pi_{row}")})
     return [p for p in points if p["row"].removeprefix("pi_") in rows and p["seed"] in seeds]
 
 
-def _env_steps(folder: Path, label: str) -> int:
-    return int(json.loads((folder / "reproduce.json").read_text())["runs"][label.removeprefix("pi_")]["env_steps"])
+def _steps(folder: Path, label: str) -> dict[str, int]:
+    """A row's ``env_steps`` (its run's, from ``reproduce.json``) and ``chase_env_steps`` (its chase
+    iterations' alone, from its ``metrics.jsonl``; the run's where that file is missing)."""
+    row = label.removeprefix("pi_")
+    env_steps = int(json.loads((folder / "reproduce.json").read_text())["runs"][row]["env_steps"])
+    log = folder / row / "metrics.jsonl"
+    if not log.exists():
+        return {"env_steps": env_steps, "chase_env_steps": env_steps}
+    rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    chase_steps = sum(int(r.get("steps", 0)) for r in rows if r.get("kind") == "chase")
+    return {"env_steps": env_steps, "chase_env_steps": chase_steps}
 
 
 def aggregate(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("adversary", "circular", "cone"),
@@ -156,11 +166,11 @@ def aggregate(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("ad
     curve: dict[str, list[dict[str, Any]]] = {}
     for metric in METRICS:
         by_scale: dict[float, dict[str, list[float]]] = {}
-        steps: dict[tuple[float, str], list[int]] = {}
+        steps: dict[tuple[float, str], list[tuple[int, int]]] = {}
         for p in points:
             if metric in p:
                 by_scale.setdefault(p["scale"], {}).setdefault(p["row"], []).append(p[metric])
-                steps.setdefault((p["scale"], p["row"]), []).append(p["env_steps"])
+                steps.setdefault((p["scale"], p["row"]), []).append((p["env_steps"], p["chase_env_steps"]))
         entries = []
         for scale in sorted(by_scale):
             scores = {row: [[v] for v in values] for row, values in by_scale[scale].items() if len(values) >= 2}
@@ -170,12 +180,14 @@ def aggregate(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("ad
             for r in statistics.summary_table(scores, reference or next(iter(scores)), reps=reps):
                 if reference is None:  # no pi_adversary at this budget: no comparison
                     r = {k: v for k, v in r.items() if not k.startswith("p_")}
-                entries.append({**r, "scale": scale, "env_steps": float(np.mean(steps[(scale, r["row"])]))})
+                run_steps, chase_steps = np.mean(steps[(scale, r["row"])], axis=0)
+                entries.append({**r, "scale": scale, "env_steps": float(run_steps),
+                                "chase_env_steps": float(chase_steps)})  # fmt: skip
         curve[metric] = entries
+    per_run_keys = ("row", "scale", "seed", "env_steps", "chase_env_steps", *METRICS)
     summary = {"rows": [f"pi_{r}" for r in rows], "seeds": list(seeds), "metrics": list(METRICS), "curve": curve,
                "reference": study.REFERENCE,
-               "per_run": [{k: p[k] for k in ("row", "scale", "seed", "env_steps", *METRICS) if k in p}
-                           for p in points]}  # fmt: skip
+               "per_run": [{k: p[k] for k in per_run_keys if k in p} for p in points]}  # fmt: skip
     if not any(curve.values()):
         raise ValueError(f"{out}: no budget with 2 seeds of a row yet: run the budget curve first")
     atomic_write_bytes(out / "budget_curve.json", json.dumps(summary, indent=1).encode())
@@ -207,13 +219,14 @@ def _markdown(summary: dict[str, Any]) -> str:
     parts = [f"Seeds {summary['seeds']}; per row and budget (x the study's chase budget), the mean over seeds with "
              f"its 95 % stratified bootstrap interval, and P = P({ref} > row) at that budget.\n"]  # fmt: skip
     for metric, entries in summary["curve"].items():
-        parts.append(f"\n### {study.METRICS[metric]}\n\n| row | budget | run's env steps | seeds | mean [95 % CI] "
-                     "| P [95 % CI] |\n|---|---|---|---|---|---|")  # fmt: skip
+        parts.append(f"\n### {study.METRICS[metric]}\n\n| row | budget | chaser's env steps | run's env steps | seeds "
+                     "| mean [95 % CI] | P [95 % CI] |\n|---|---|---|---|---|---|---|")  # fmt: skip
         for e in sorted(entries, key=lambda e: (e["row"] != ref, e["row"], e["scale"])):
             p = e.get(f"p_{ref}_better")
             lo, hi = e.get(f"p_{ref}_better_ci", (0.0, 0.0))
             p_text = "" if p is None else f"{p:.2f} [{lo:.2f}, {hi:.2f}]"
-            parts.append(f"| {e['row']} | {e['scale']:g}x | {e['env_steps'] / 1e6:.1f} M | {e['runs']} "
+            parts.append(f"| {e['row']} | {e['scale']:g}x | {e['chase_env_steps'] / 1e6:.1f} M "
+                         f"| {e['env_steps'] / 1e6:.1f} M | {e['runs']} "
                          f"| {e['mean']:.1f} [{e['mean_ci'][0]:.1f}, {e['mean_ci'][1]:.1f}] | {p_text} |")  # fmt: skip
     return "\n".join(parts) + "\n"
 
@@ -223,21 +236,28 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import ticker
 
     metrics = [m for m in summary["metrics"] if summary["curve"].get(m)]
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.4 * len(metrics), 3.6), squeeze=False)
     for ax, metric in zip(axes[0], metrics):
         for k, row in enumerate(summary["rows"]):
-            entries = sorted((e for e in summary["curve"][metric] if e["row"] == row), key=lambda e: e["env_steps"])
+            entries = sorted((e for e in summary["curve"][metric] if e["row"] == row), key=lambda e: e["scale"])
             if not entries:
                 continue
-            x = [e["env_steps"] for e in entries]
+            # equal budgets share an x: each row moved sideways by a few % so that its bars stay apart
+            dodge = 1.0 + 0.04 * (k - (len(summary["rows"]) - 1) / 2)
+            x = [e["chase_env_steps"] * dodge for e in entries]
             y = [e["mean"] for e in entries]
             err = [[e["mean"] - e["mean_ci"][0] for e in entries], [e["mean_ci"][1] - e["mean"] for e in entries]]
             ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=row.removeprefix("pi_"),
                         color="C3" if row == summary["reference"] else f"C{k}")  # fmt: skip
         ax.set_xscale("log")
-        ax.set_xlabel("env steps of the run (pi_adversary's with its escapees')")
+        # ticks at 1, 2, 5 x 10^k in millions: matplotlib's default log labels overlap on this span
+        ax.xaxis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v / 1e6:g} M"))
+        ax.xaxis.set_minor_formatter(ticker.NullFormatter())
+        ax.set_xlabel("chaser's env steps (rows dodged sideways)")
         ax.set_title(study.METRICS[metric], fontsize=9)
         ax.set_ylim(-5, 105)
     axes[0][0].set_ylabel("mean over seeds, 95 % CI")

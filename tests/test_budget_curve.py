@@ -26,7 +26,8 @@ def _result(path, row, seed, value, scale=None):
 
 def _curve_and_study(tmp_path):
     """Study seeds 0-2 (1x: adversary 80/90/85, cone 60/60/70); the curve at 0.5x on seeds 0-1
-    (adversary 40/50, cone 70/60) and at 2x on seed 0 only (one seed: no point)."""
+    (adversary 40/50, cone 70/60; seed 0's adversary with a metrics.jsonl) and at 2x on seed 0 only
+    (one seed: no point)."""
     study_out, out = tmp_path / "study", tmp_path / "curve"
     for seed, (adv, cone) in enumerate([(80.0, 60.0), (90.0, 60.0), (85.0, 70.0)]):
         _status(study_out / f"seed{seed}", {"adversary": 1000 + seed, "cone": 500})
@@ -36,6 +37,11 @@ def _curve_and_study(tmp_path):
         _status(out / "scale0.5" / f"seed{seed}", {"adversary": 500 + seed, "cone": 250})
         for row, value in (("pi_adversary", adv), ("pi_cone", cone)):
             _result(out / "evaluations" / f"{row}_scale0.5_seed{seed}.json", row, seed, value, 0.5)
+    # seed 0's 0.5x pi_adversary logs its iterations: 300 chase steps of its 501 (the rest its escapees')
+    log = out / "scale0.5" / "seed0" / "adversary" / "metrics.jsonl"
+    log.parent.mkdir(parents=True)
+    log.write_text("".join(json.dumps({"kind": kind, "steps": n}) + "\n"
+                           for kind, n in (("chase", 100), ("escape", 201), ("chase", 200))))  # fmt: skip
     _status(out / "scale2" / "seed0", {"adversary": 2000})
     _result(out / "evaluations" / "pi_adversary_scale2_seed0.json", "pi_adversary", 0, 99.0, 2.0)
     return out, study_out
@@ -52,6 +58,9 @@ def test_the_curve_joins_its_budgets_to_the_studys_own_and_compares_at_each(tmp_
     assert points[("pi_adversary", 0.5)]["mean"] == pytest.approx(45.0)
     assert points[("pi_adversary", 1.0)]["env_steps"] == pytest.approx(1000.5)  # mean over seeds 0 and 1
     assert points[("pi_cone", 0.5)]["env_steps"] == pytest.approx(250)
+    # the x axis: chase steps only where the run logged them (seed 0), the run's otherwise (seed 1)
+    assert points[("pi_adversary", 0.5)]["chase_env_steps"] == pytest.approx((300 + 501) / 2)
+    assert points[("pi_adversary", 0.5)]["env_steps"] == pytest.approx((500 + 501) / 2)
     assert points[("pi_cone", 1.0)]["p_pi_adversary_better"] == 1.0  # above every cone seed at 1x
     assert points[("pi_cone", 0.5)]["p_pi_adversary_better"] == 0.0  # below every cone seed at 0.5x
     lo, hi = points[("pi_adversary", 1.0)]["mean_ci"]
