@@ -36,6 +36,7 @@ from chase_escape.core.checkpoint import atomic_write_bytes
 
 from . import paper_tables, reproduce, statistics, study
 from .best_response import BestResponseConfig
+from .run_folder import read_metrics
 
 #: the budgets besides the study's own (1x), as multiples of it
 SCALES = (0.5, 2.0)
@@ -149,11 +150,9 @@ def _steps(folder: Path, label: str) -> dict[str, int]:
     iterations' alone, from its ``metrics.jsonl``; the run's where that file is missing)."""
     row = label.removeprefix("pi_")
     env_steps = int(json.loads((folder / "reproduce.json").read_text())["runs"][row]["env_steps"])
-    log = folder / row / "metrics.jsonl"
-    if not log.exists():
+    if not (folder / row / "metrics.jsonl").exists():
         return {"env_steps": env_steps, "chase_env_steps": env_steps}
-    rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
-    chase_steps = sum(int(r.get("steps", 0)) for r in rows if r.get("kind") == "chase")
+    chase_steps = sum(int(r.get("steps", 0)) for r in read_metrics(folder / row) if r.get("kind") == "chase")
     return {"env_steps": env_steps, "chase_env_steps": chase_steps}
 
 

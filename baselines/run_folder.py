@@ -62,6 +62,15 @@ def standard_row(row: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def read_metrics(run_dir: str | Path) -> list[dict[str, Any]]:
+    """A run folder's ``metrics.jsonl`` rows with today's metric names (:func:`standard_row`), ``[]``
+    without one; it takes no lock, so finished folders can be read while others train."""
+    path = Path(run_dir) / "metrics.jsonl"
+    if not path.exists():
+        return []
+    return [standard_row(json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+
+
 class RunFolder:
     """One run's folder, held by this process until :meth:`close` (module docstring)."""
 
@@ -92,10 +101,7 @@ class RunFolder:
         atomic_write_bytes(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in log).encode())
 
     def read_metrics(self) -> list[dict[str, Any]]:
-        path = self.path / "metrics.jsonl"
-        if not path.exists():
-            return []
-        return [standard_row(json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+        return read_metrics(self.path)
 
     def append_metrics(self, row: dict[str, Any]) -> None:
         """One row to ``metrics.jsonl`` and its prefixed metrics to TensorBoard at ``total_steps``."""
