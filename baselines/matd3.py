@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from chase_escape.core.keywords import MODES
 from chase_escape.core.records import AGENTS, CHASER, ESCAPEE
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies.actors import FunctionPolicy
@@ -46,10 +47,13 @@ class MATD3Config(EnvConfig):
     max_steps: int = _f(200, "episode length in env steps (200 x 10 x 0.002 s = the paper's 4 s)")
     action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
     scenario: str = _f("learned", "env scenario (learned: the escapee acts)")
+    mode: str = _f("chase", "training episodes' fall rule: chase (a fall ends the episode) or escape (a fallen "
+                   "chaser stays down until the time limit); evaluations always use chase, the tests' rule")
     escapee_learns: bool = _f(True, "train the escapee too (MARL); False: it plays `escapee`")
     escapee: str = _f("static", "registered escapee played when escapee_learns is False")
     seed: int = _f(0, "seeds torch, the noise, the buffer sampling and the episode seeds")
-    episodes: int = _f(300, "training budget in episodes")
+    total_steps: int = _f(60_000, "training budget in env steps, which falls cannot shrink (0: no limit)")
+    episodes: int = _f(0, "also stop after this many episodes (0: no limit)")
     max_seconds: float = _f(0.0, "also stop once training has used this much wall-clock time (0: no limit)")
     hidden: tuple[int, ...] = _f((64, 64), "hidden widths of actors and critics")
     actor_lr: float = _f(1e-3, "actor learning rate (Adam)")
@@ -71,16 +75,29 @@ class MATD3Config(EnvConfig):
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keywords of the env this run trains and evaluates in."""
-        return self.env_keywords(scenario=self.scenario)
+        return self.env_keywords(scenario=self.scenario, mode=self.mode)
+
+    def eval_env_kwargs(self) -> dict[str, Any]:
+        """Keywords of the env this run is evaluated in: the tests' rule, a fall ends the episode."""
+        return self.env_keywords(scenario=self.scenario, mode="chase")
 
     def __post_init__(self) -> None:
         self.check_env()
         self.check_minimums(
-            {"episodes": 1, "hidden": 1, "batch_size": 1, "buffer_size": 1,
+            {"total_steps": 0, "episodes": 0, "hidden": 1, "batch_size": 1, "buffer_size": 1,
              "learning_starts": 0, "updates_per_step": 0, "n_critics": 1, "policy_delay": 1, "eval_every": 1,
              "eval_episodes": 1, "max_seconds": 0, "checkpoint_seconds": 0},
             positive=("actor_lr", "critic_lr", "tau"),
         )  # fmt: skip
+        if self.mode not in MODES:
+            raise ValueError(f"mode: expected one of {MODES}, got {self.mode!r}")
+        if not (self.total_steps or self.episodes or self.max_seconds):
+            raise ValueError("total_steps, episodes, max_seconds: expected at least one budget above 0, got none")
+
+    def budget_left(self, steps: int, episodes: int, seconds: float) -> bool:
+        """Whether a run at ``steps`` env steps, ``episodes`` and ``seconds`` of training may go on."""
+        return not ((self.total_steps and steps >= self.total_steps) or (self.episodes and episodes >= self.episodes)
+                    or (self.max_seconds and seconds >= self.max_seconds))  # fmt: skip
 
 
 MADDPG_SETTINGS: dict[str, Any] = {"n_critics": 1, "target_noise": 0.0, "policy_delay": 1}
@@ -190,11 +207,10 @@ class MATD3Trainer:
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:
         s, cfg, done = self.state, self.cfg, 0
         last_checkpoint = time.perf_counter()
-        # A wall-clock budget shows as seconds (it is the one that binds when it is set), else episodes.
-        timed = bool(cfg.max_seconds)
-        bar = self.folder.progress(cfg.max_seconds if timed else cfg.episodes, int(s.seconds) if timed else s.episode,
-                                   f"{self.algo} ({cfg.chaser})", "s" if timed else "ep")  # fmt: skip
-        while s.episode < cfg.episodes and not (cfg.max_seconds and s.seconds >= cfg.max_seconds):
+        # the progress bar shows the budget that binds first when each is spent at this run's pace
+        unit, total, start = self._bar_budget()
+        bar = self.folder.progress(total, start, f"{self.algo} ({cfg.chaser})", unit)
+        while cfg.budget_left(s.steps, s.episode, s.seconds):
             if max_iterations is not None and done >= max_iterations:
                 break
             row = self._episode()
@@ -203,7 +219,7 @@ class MATD3Trainer:
                 self._checkpoint()
                 last_checkpoint = time.perf_counter()
             self.folder.append_metrics(row)
-            bar.update(int(min(s.seconds, cfg.max_seconds)) - bar.n if timed else 1)  # whole seconds on the bar
+            bar.update(min(self._bar_position(unit), total) - bar.n)
             returns = (row["charts/episodic_return_chaser"], row["charts/episodic_return_escapee"])
             bar.set_postfix(episode=s.episode, chaser=f"{returns[0]:.2f}", escapee=f"{returns[1]:.2f}",
                             SPS=f"{row['charts/SPS']:.0f}")  # fmt: skip
@@ -214,7 +230,19 @@ class MATD3Trainer:
         self.folder.rewrite_metrics(s.log)
         self.folder.write_csv(s.log)
         self.save_policies()
-        return s.episode >= cfg.episodes or bool(cfg.max_seconds and s.seconds >= cfg.max_seconds)
+        return not cfg.budget_left(s.steps, s.episode, s.seconds)
+
+    def _bar_budget(self) -> tuple[str, int, int]:
+        """``(unit, total, position)`` of the progress bar: seconds where a wall-clock budget is set,
+        else env steps where they are, else episodes."""
+        cfg = self.cfg
+        unit = "s" if cfg.max_seconds else "step" if cfg.total_steps else "ep"
+        total = {"s": int(cfg.max_seconds), "step": cfg.total_steps, "ep": cfg.episodes}[unit]
+        return unit, total, self._bar_position(unit)
+
+    def _bar_position(self, unit: str) -> int:
+        s = self.state
+        return {"s": int(s.seconds), "step": s.steps, "ep": s.episode}[unit]
 
     def _checkpoint(self) -> None:
         # The replay buffer makes this costly (tens of MB), hence every checkpoint_seconds.
@@ -244,10 +272,11 @@ class MATD3Trainer:
                 while debt >= 1.0:
                     stats = s.learner.update(s.buffer.sample(cfg.batch_size, s.rng))
                     debt -= 1.0
+            if cfg.total_steps and s.steps >= cfg.total_steps:
+                break  # the budget is in env steps: it ends inside an episode as readily as between two
         s.episode += 1
-        evaluation = (
-            self.evaluate(cfg.eval_episodes) if s.episode % cfg.eval_every == 0 or s.episode == cfg.episodes else {}
-        )
+        last = not cfg.budget_left(s.steps, s.episode, s.seconds)
+        evaluation = self.evaluate(cfg.eval_episodes) if s.episode % cfg.eval_every == 0 or last else {}
         dt = time.perf_counter() - t0  # evaluations count: wall-clock budgets compare with CMA-ES's
         s.seconds += dt
         row = {"episode": s.episode, "steps": n, "total_steps": s.steps, "seconds": dt, "total_seconds": s.seconds,
@@ -260,7 +289,7 @@ class MATD3Trainer:
     def evaluate(self, episodes: int, seed: int = 1_000_000) -> dict[str, float]:
         pols = self.policies()
         escapee = pols.get("escapee", self.cfg.escapee)
-        return eval_metrics(evaluate(self.cfg.env_kwargs(), pols["chaser"], escapee, episodes, seed).summary)
+        return eval_metrics(evaluate(self.cfg.eval_env_kwargs(), pols["chaser"], escapee, episodes, seed).summary)
 
     def save_policies(self) -> None:
         for role, policy in self.policies().items():

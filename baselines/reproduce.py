@@ -141,13 +141,14 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
         # episodes as long in simulated time as the CMA-ES rows'
         ac_steps = max(1, round(cfg.max_steps * cfg.action_repeat / ACTOR_CRITIC_REPEAT))
         if actor_critic_episodes:
-            limit = {"episodes": max(1, round(actor_critic_episodes[row] * budget_scale)), "max_seconds": 0.0}
+            limit = {"episodes": max(1, round(actor_critic_episodes[row] * budget_scale)), "max_seconds": 0.0,
+                     "total_steps": 0}
             print(f"== {row}: {limit['episodes']} episodes ({robot})", flush=True)
         else:
             if "adversary" not in status["runs"]:
                 raise ValueError(f"{row}: trains for pi_adversary's wall-clock; train the adversary row first")
             budget = status["runs"]["adversary"]["wall_clock_s"]
-            limit = {"episodes": 10**7, "max_seconds": budget}
+            limit = {"episodes": 0, "max_seconds": budget, "total_steps": 0}
             print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
         ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, action_repeat=ACTOR_CRITIC_REPEAT,
                                  max_steps=ac_steps, **limit)  # fmt: skip
