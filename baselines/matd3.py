@@ -47,8 +47,11 @@ class MATD3Config(EnvConfig):
     max_steps: int = _f(200, "episode length in env steps (200 x 10 x 0.002 s = the paper's 4 s)")
     action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
     scenario: str = _f("learned", "env scenario (learned: the escapee acts)")
-    mode: str = _f("chase", "training episodes' fall rule: chase (a fall ends the episode) or escape (a fallen "
-                   "chaser stays down until the time limit); evaluations always use chase, the tests' rule")
+    mode: str = _f(
+        "chase",
+        "training episodes' fall rule: chase (a fall ends the episode) or escape (a fallen "
+        "chaser stays down until the time limit); evaluations always use chase, the tests' rule",
+    )
     escapee_learns: bool = _f(True, "train the escapee too (MARL); False: it plays `escapee`")
     escapee: str = _f("static", "registered escapee played when escapee_learns is False")
     seed: int = _f(0, "seeds torch, the noise, the buffer sampling and the episode seeds")

@@ -141,8 +141,11 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
         # episodes as long in simulated time as the CMA-ES rows'
         ac_steps = max(1, round(cfg.max_steps * cfg.action_repeat / ACTOR_CRITIC_REPEAT))
         if actor_critic_episodes:
-            limit = {"episodes": max(1, round(actor_critic_episodes[row] * budget_scale)), "max_seconds": 0.0,
-                     "total_steps": 0}
+            limit = {
+                "episodes": max(1, round(actor_critic_episodes[row] * budget_scale)),
+                "max_seconds": 0.0,
+                "total_steps": 0,
+            }
             print(f"== {row}: {limit['episodes']} episodes ({robot})", flush=True)
         else:
             if "adversary" not in status["runs"]:

@@ -91,8 +91,10 @@ def table(rows: list[dict[str, Any]]) -> str:
         budget = [f"{np.mean([r[k] for r in rs]):.0f}" if k in rs[0] else "-" for k in ("env_steps", "updates",
                                                                                            "seconds")]  # fmt: skip
         seeds = ", ".join(f"{r['catch_rate']:.0f} / {r['fall_rate']:.0f}" for r in sorted(rs, key=lambda r: r["seed"]))
-        lines.append(f"| {algo} | {protocol} | {mean['catch_rate']:.1f} | {mean['mean_catches']:.2f} | "
-                     f"{mean['fall_rate']:.1f} | {mean['mean_length']:.0f} | {' | '.join(budget)} | {seeds} |")
+        lines.append(
+            f"| {algo} | {protocol} | {mean['catch_rate']:.1f} | {mean['mean_catches']:.2f} | "
+            f"{mean['fall_rate']:.1f} | {mean['mean_length']:.0f} | {' | '.join(budget)} | {seeds} |"
+        )
     return "\n".join(lines)
 
 
