@@ -22,9 +22,11 @@ import torch
 
 from chase_escape.core.keywords import MODES
 from chase_escape.core.records import AGENTS, CHASER, ESCAPEE
+from chase_escape.envs.batched import BatchedGame
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies.actors import FunctionPolicy
 from chase_escape.policies.escapees import make_escapee
+from chase_escape.runtime.batched_rollout import Batched, play_batch
 from chase_escape.runtime.evaluation import evaluate
 from chase_escape.runtime.rollouts import play
 
@@ -66,7 +68,12 @@ class MATD3Config(EnvConfig):
     batch_size: int = _f(256, "minibatch size")
     buffer_size: int = _f(200_000, "replay buffer capacity (transitions)")
     learning_starts: int = _f(2000, "env steps of random actions before learning")
-    updates_per_step: float = _f(0.5, "gradient updates per env step")
+    updates_per_step: float = _f(0.5, "gradient updates per env step (per transition stored)")
+    num_envs: int = _f(
+        0,
+        "0: one episode at a time in the single env (every chaser); N >= 1: N episodes side "
+        "by side in the batched game, one actor forward for all (the kinematic chasers)",
+    )
     exploration_noise: float = _f(0.1, "std of the Gaussian noise on behaviour actions")
     n_critics: int = _f(2, "critics per agent (MATD3 2, MADDPG 1)")
     target_noise: float = _f(0.2, "target-policy smoothing noise std (MADDPG 0)")
@@ -87,13 +94,16 @@ class MATD3Config(EnvConfig):
     def __post_init__(self) -> None:
         self.check_env()
         self.check_minimums(
-            {"total_steps": 0, "episodes": 0, "hidden": 1, "batch_size": 1, "buffer_size": 1,
+            {"total_steps": 0, "episodes": 0, "num_envs": 0, "hidden": 1, "batch_size": 1, "buffer_size": 1,
              "learning_starts": 0, "updates_per_step": 0, "n_critics": 1, "policy_delay": 1, "eval_every": 1,
              "eval_episodes": 1, "max_seconds": 0, "checkpoint_seconds": 0},
             positive=("actor_lr", "critic_lr", "tau"),
         )  # fmt: skip
         if self.mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {self.mode!r}")
+        if self.num_envs and self.chaser not in ("unicycle", "agile"):
+            raise ValueError(f"num_envs={self.num_envs}: the batched game has the kinematic chasers ('unicycle', "
+                             f"'agile'), got chaser={self.chaser!r}; use num_envs=0")  # fmt: skip
         if not (self.total_steps or self.episodes or self.max_seconds):
             raise ValueError("total_steps, episodes, max_seconds: expected at least one budget above 0, got none")
 
@@ -143,6 +153,7 @@ class MATD3Trainer:
         self.algo, self.cfg, self.run_dir = algo, config, Path(run_dir)
         torch.set_num_threads(1)  # 2x64 networks: threads cost more than they give
         self.env = ChaseEscapeEnv(**config.env_kwargs())
+        self.game = BatchedGame(**config.env_kwargs()) if config.num_envs else None
         try:
             self.folder = RunFolder(self.run_dir, algo, config, resume)
         except BaseException:
@@ -197,6 +208,13 @@ class MATD3Trainer:
             )
         return out
 
+    def _escapee_for_batch(self, random_actions: bool) -> Any:
+        s = self.state
+        if ESCAPEE not in s.learner.nets:
+            return [make_escapee(self.cfg.escapee)] * self.cfg.num_envs  # play_batch copies what has state
+        actor = s.learner.nets[ESCAPEE].actor
+        return Batched(NoisyActor(actor, self.cfg.exploration_noise, s.rng, random_actions), "escapee actor")
+
     def _escapee_for_play(self, noisy: bool, random_actions: bool = False) -> Any:
         s = self.state
         if ESCAPEE not in s.learner.nets:
@@ -216,7 +234,7 @@ class MATD3Trainer:
         while cfg.budget_left(s.steps, s.episode, s.seconds):
             if max_iterations is not None and done >= max_iterations:
                 break
-            row = self._episode()
+            row = self._round() if self.game is not None else self._episode()
             done += 1
             if time.perf_counter() - last_checkpoint >= cfg.checkpoint_seconds:
                 self._checkpoint()
@@ -285,6 +303,51 @@ class MATD3Trainer:
         row = {"episode": s.episode, "steps": n, "total_steps": s.steps, "seconds": dt, "total_seconds": s.seconds,
                "charts/episodic_return_chaser": ret[CHASER], "charts/episodic_return_escapee": ret[ESCAPEE],
                "charts/catches": catches, "updates": s.learner.updates, "charts/SPS": n / dt, **stats}  # fmt: skip
+        row.update(evaluation)
+        s.log.append(row)
+        return row
+
+    def _round(self) -> dict[str, Any]:
+        """``num_envs`` episodes side by side in the batched game through ``play_batch`` (one actor
+        forward for all rows, ``num_envs`` transitions stored per step); with one row it stores what
+        :meth:`_episode` stores."""
+        s, cfg = self.state, self.cfg
+        assert self.game is not None  # built when num_envs >= 1
+        t0 = time.perf_counter()
+        warm = s.steps < cfg.learning_starts
+        chaser = Batched(NoisyActor(s.learner.nets[CHASER].actor, cfg.exploration_noise, s.rng, warm), "chaser actor")
+        escapee = self._escapee_for_batch(random_actions=warm)
+        seeds = [int(s.rng.integers(2**31)) for _ in range(cfg.num_envs)]
+        ret = {a: np.zeros(cfg.num_envs) for a in AGENTS}
+        stats: dict[str, float] = {}
+        debt = 0.0
+        n = catches = 0
+        for t in play_batch(self.game, chaser, escapee, seeds, with_state=True):
+            k = s.buffer.add_batch(t, first=n == 0)
+            for a in AGENTS:
+                ret[a] += t.rewards[a]  # 0 on the rows that did not step
+            n += k
+            catches += int((self.game.caught & t.active).sum())
+            s.steps += k
+            if s.steps >= cfg.learning_starts and s.buffer.size >= cfg.batch_size:
+                debt += cfg.updates_per_step * k
+                while debt >= 1.0:
+                    stats = s.learner.update(s.buffer.sample(cfg.batch_size, s.rng))
+                    debt -= 1.0
+            if cfg.total_steps and s.steps >= cfg.total_steps:
+                break
+        before = s.episode
+        s.episode += cfg.num_envs
+        last = not cfg.budget_left(s.steps, s.episode, s.seconds)
+        due = s.episode // cfg.eval_every > before // cfg.eval_every
+        evaluation = self.evaluate(cfg.eval_episodes) if due or last else {}
+        dt = time.perf_counter() - t0
+        s.seconds += dt
+        row = {"episode": s.episode, "steps": n, "total_steps": s.steps, "seconds": dt, "total_seconds": s.seconds,
+               "charts/episodic_return_chaser": float(ret[CHASER].mean()),
+               "charts/episodic_return_escapee": float(ret[ESCAPEE].mean()),
+               "charts/catches": catches / cfg.num_envs, "updates": s.learner.updates, "charts/SPS": n / dt,
+               **stats}  # fmt: skip
         row.update(evaluation)
         s.log.append(row)
         return row

@@ -152,15 +152,17 @@ class MATD3:
 
 
 class NoisyActor:
-    """Behaviour policy for ``play``: the actor plus Gaussian noise, clipped to [-1, 1]."""
+    """Behaviour policy for ``play`` (one observation) and ``play_batch`` (a batch of them): the
+    actor plus Gaussian noise, clipped to [-1, 1]."""
 
     def __init__(self, actor: nn.Sequential, noise: float, rng: np.random.Generator, random_actions: bool) -> None:
         self.actor, self.noise, self.rng, self.random_actions = actor, noise, rng, random_actions
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         dim = cast(nn.Linear, self.actor[-2]).out_features  # the last Linear, before the output tanh
+        size = (*np.shape(obs)[:-1], dim)  # one observation, or a batch of them (N, obs_dim)
         if self.random_actions:
-            return self.rng.uniform(-1.0, 1.0, dim)
+            return self.rng.uniform(-1.0, 1.0, size)
         with torch.no_grad():
             a = self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(np.float64)
-        return np.clip(a + self.rng.normal(0.0, self.noise, dim), -1.0, 1.0)
+        return np.clip(a + self.rng.normal(0.0, self.noise, size), -1.0, 1.0)

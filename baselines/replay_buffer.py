@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from chase_escape.core.records import AGENTS, CHASER, Transition
+from chase_escape.core.records import AGENTS, CHASER, BatchTransition, Transition
 
 
 class ReplayBuffer:
@@ -16,6 +16,7 @@ class ReplayBuffer:
     def __init__(self, capacity: int, dims: dict[str, int]) -> None:
         self.capacity, self.size, self.pos = capacity, 0, 0
         self.data = {k: np.zeros((capacity, d), np.float32) for k, d in dims.items()}
+        self._row_pos = np.zeros(0, dtype=np.int64)  # where each episode of a batch put its last transition
 
     def add(self, row: dict[str, np.ndarray]) -> None:
         for k, v in row.items():
@@ -35,6 +36,32 @@ class ReplayBuffer:
             row |= {f"obs_{a}": t.obs[a], f"next_obs_{a}": t.next_obs[a], f"act_{a}": t.actions[a],
                     f"next_act_{a}": t.actions[a], f"rew_{a}": t.rewards[a]}  # fmt: skip
         self.add(row)
+
+    def add_batch(self, t: BatchTransition, first: bool) -> int:
+        """Store the rows of a ``play_batch`` step that stepped (``t.active``), as :meth:`add_transition`
+        stores each: every episode's next actions are filled by its own following transition
+        (``first=False``). Returns how many transitions were stored."""
+        assert t.state is not None and t.next_state is not None, "play_batch(..., with_state=True) gives the states"
+        rows = np.flatnonzero(t.active)
+        k = len(rows)
+        if not first and self.size:
+            prev = self._row_pos[rows]
+            for a in AGENTS:
+                self.data[f"next_act_{a}"][prev] = t.actions[a][rows]
+        if first:
+            self._row_pos = np.zeros(len(t.active), dtype=np.int64)
+        pos = (self.pos + np.arange(k)) % self.capacity
+        row: dict[str, Any] = {"state": t.state[rows], "next_state": t.next_state[rows],
+                               "done": t.terminations[rows, None]}  # fmt: skip
+        for a in AGENTS:
+            row |= {f"obs_{a}": t.obs[a][rows], f"next_obs_{a}": t.next_obs[a][rows], f"act_{a}": t.actions[a][rows],
+                    f"next_act_{a}": t.actions[a][rows], f"rew_{a}": t.rewards[a][rows, None]}  # fmt: skip
+        for key, v in row.items():
+            self.data[key][pos] = v
+        self._row_pos[rows] = pos
+        self.pos = (self.pos + k) % self.capacity
+        self.size = min(self.size + k, self.capacity)
+        return k
 
     def sample(self, n: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
         idx = rng.integers(self.size, size=n)

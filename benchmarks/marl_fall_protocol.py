@@ -1,22 +1,28 @@
 """Which fall rule keeps MADDPG / MATD3 from learning to fall: each protocol trained on the agile
-chaser against the registered ``flee`` escapee (the chaser alone learns), at one budget in env
-steps, then tested under the tests' rule (a fall ends the episode) against ``flee``.
+chaser against the registered ``flee`` escapee (the chaser alone learns; ``--task both``: both
+agents learn), at one budget in env steps, then tested under the tests' rule (a fall ends the
+episode) against ``flee`` in episodes of 20 s (the sine test's length): in the 4-s training
+episodes a 2.5 m/s chaser rarely closes the 2-4 m gap to a 2 m/s target that flees (scripted
+pursuit catches in 20 % of them, and in 98 % of 20-s ones).
 
 In ``chase`` mode a fall ends the episode, and with Eq. 1 and no fall penalty an early fall stops the
 negative progress terms a chaser collects while a fleeing target pulls away: falling pays. The
 protocols measured (``PROTOCOLS``):
 
 - ``paper``: Eq. 1 as written, a fall ends the episode;
-- ``time_penalty``: a fall ends the episode and costs ``fall_time_penalty`` = 2 per second it cuts
-  short (the escapee's top speed in m/s: a fall never pays better than standing still);
+- ``fall_terms``: a fall ends the episode and costs the agile CMA-ES preset's fall terms,
+  ``fall_penalty`` 2 plus ``fall_time_penalty`` 2 per second it cuts short (the escapee's top speed
+  in m/s: a fall never pays better than standing still), so that the actor-critics and the CMA-ES
+  rows they are compared with learn from one reward;
 - ``escape``: training episodes in ``escape`` mode, where a fallen chaser stays down until the time
   limit and collects Eq. 1's terms as it lies there; no term added to the reward.
 
     python benchmarks/marl_fall_protocol.py --out runs/marl_fall_protocol [--seeds 0,1] \\
-        [--total-steps 60000] [--workers 2]
+        [--total-steps 200000] [--num-envs 8] [--workers 2]
 
 Re-running the command reads finished runs back and resumes unfinished ones. It writes
-``results.json`` and ``results.md`` (one row per algo x protocol: mean over seeds, and each seed).
+``results.json`` and ``results.md`` (``results_both.*`` for ``--task both``): one row per algo x
+protocol, the mean over seeds and each seed.
 """
 
 from __future__ import annotations
@@ -36,12 +42,14 @@ from chase_escape_baselines.matd3 import MATD3Trainer, config_for
 
 PROTOCOLS: dict[str, dict[str, Any]] = {
     "paper": {"mode": "chase", "fall_penalty": 0.0, "fall_time_penalty": 0.0},
-    "time_penalty": {"mode": "chase", "fall_penalty": 0.0, "fall_time_penalty": 2.0},
+    "fall_terms": {"mode": "chase", "fall_penalty": 2.0, "fall_time_penalty": 2.0},
     "escape": {"mode": "escape", "fall_penalty": 0.0, "fall_time_penalty": 0.0},
 }
-TASK = {"chaser": "agile", "escapee_learns": False, "escapee": "flee", "eval_every": 10**6}
-#: the test: the training scenario under the tests' rule (a fall ends the episode)
-TEST_ENV = {"chaser": "agile", "scenario": "learned", "mode": "chase", "max_steps": 200, "action_repeat": 10}
+#: ``chaser``: the chaser alone learns, against ``flee``; ``both``: both agents learn (MARL)
+TASKS = {"chaser": {"escapee_learns": False, "escapee": "flee"}, "both": {"escapee_learns": True}}
+COMMON = {"chaser": "agile", "eval_every": 10**6}
+#: the test: the training scenario under the tests' rule (a fall ends the episode), 20-s episodes
+TEST_ENV = {"chaser": "agile", "scenario": "learned", "mode": "chase", "max_steps": 1000, "action_repeat": 10}
 TEST_EPISODES, TEST_SEED = 50, 123_456
 
 
@@ -51,20 +59,26 @@ def test_chaser(chaser: Any) -> dict[str, float]:
     return {k: float(s[k]) for k in ("catch_rate", "mean_catches", "fall_rate", "mean_length")}
 
 
-def train_one(job: tuple[str, str, int, int, str]) -> dict[str, Any]:
-    algo, protocol, seed, total_steps, out = job
-    run_dir = Path(out) / f"{algo}_{protocol}_seed{seed}"
+def run_name(algo: str, protocol: str, seed: int, task: str) -> str:
+    return f"{algo}_{protocol}_seed{seed}" + ("" if task == "chaser" else f"_{task}")
+
+
+def train_one(job: tuple[str, str, int, int, str, str, int]) -> dict[str, Any]:
+    """Train one run (or resume it, or read it back when finished): its budget figures."""
+    algo, protocol, seed, total_steps, out, task, num_envs = job
+    run_dir = Path(out) / run_name(algo, protocol, seed, task)
     done = run_dir / "protocol_result.json"
     if done.exists():
         return json.loads(done.read_text())
-    cfg = config_for(algo, **TASK, **PROTOCOLS[protocol], seed=seed, total_steps=total_steps)
+    cfg = config_for(algo, **COMMON, **TASKS[task], **PROTOCOLS[protocol], seed=seed, total_steps=total_steps,
+                     num_envs=num_envs)  # fmt: skip
     trainer = MATD3Trainer(algo, cfg, run_dir, resume=(run_dir / "checkpoint.npz").exists())
     try:
         trainer.train()
         s = trainer.state
-        row = {"algo": algo, "protocol": protocol, "seed": seed, "env_steps": s.steps, "episodes": s.episode,
-               "updates": s.learner.updates, "seconds": round(s.seconds, 1),
-               **test_chaser(trainer.policies()["chaser"])}  # fmt: skip
+        row = {"algo": algo, "protocol": protocol, "seed": seed, "task": task, "num_envs": num_envs,
+               "env_steps": s.steps, "episodes": s.episode,
+               "updates": s.learner.updates, "seconds": round(s.seconds, 1)}  # fmt: skip
     finally:
         trainer.close()
     tmp = done.with_suffix(".tmp")
@@ -73,10 +87,21 @@ def train_one(job: tuple[str, str, int, int, str]) -> dict[str, Any]:
     return row
 
 
-def random_init_row(seed: int) -> dict[str, Any]:
-    """The untrained actor's figures: what a learned row must beat."""
-    policy = MLPPolicy.random(5, 2, np.random.default_rng(seed), 0.1)
-    return {"algo": "random-init", "protocol": "-", "seed": seed, **test_chaser(policy)}
+def tested(row: dict[str, Any], out: str) -> dict[str, Any]:
+    """A run's budget figures with its saved chaser's test figures."""
+    task = row.get("task", "chaser")
+    chaser = MLPPolicy.load(Path(out) / run_name(row["algo"], row["protocol"], row["seed"], task) / "chaser.npz")
+    keep = ("algo", "protocol", "seed", "env_steps", "episodes", "updates", "seconds")
+    return {**{k: row[k] for k in keep}, "task": task, "num_envs": row.get("num_envs", 0), **test_chaser(chaser)}
+
+
+def reference_rows(seeds: list[int]) -> list[dict[str, Any]]:
+    """Scripted pursuit, and the untrained actor of each seed: what a learned row must beat."""
+    rows = [{"algo": "pursuit (scripted)", "protocol": "-", "seed": 0, **test_chaser("pursuit")}]
+    for seed in seeds:
+        policy = MLPPolicy.random(5, 2, np.random.default_rng(seed), 0.1)
+        rows.append({"algo": "random-init", "protocol": "-", "seed": seed, **test_chaser(policy)})
+    return rows
 
 
 def table(rows: list[dict[str, Any]]) -> str:
@@ -104,25 +129,28 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1")
     parser.add_argument("--algos", default="maddpg,matd3")
     parser.add_argument("--protocols", default=",".join(PROTOCOLS))
-    parser.add_argument("--total-steps", type=int, default=60_000)
+    parser.add_argument("--total-steps", type=int, default=200_000)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--task", default="chaser", choices=list(TASKS), help="chaser: it alone learns; both: MARL")
+    parser.add_argument("--num-envs", type=int, default=0, help="0: the single env; N: N batched games")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
-    jobs = [(a, p, s, args.total_steps, args.out) for a in args.algos.split(",") for p in args.protocols.split(",")
+    algos, protocols = args.algos.split(","), args.protocols.split(",")
+    jobs = [(a, p, s, args.total_steps, args.out, args.task, args.num_envs) for a in algos for p in protocols
             for s in seeds]  # fmt: skip
     Path(args.out).mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers) as pool:
-        rows = []
-        for row in pool.imap(train_one, jobs):
-            rows.append(row)
-            print(json.dumps(row), flush=True)
-    rows += [random_init_row(s) for s in seeds]
-    text = (f"Agile chaser against `flee` (the chaser alone learns), {args.total_steps} env steps per run, "
-            f"tested over {TEST_EPISODES} episodes of the training scenario with a fall ending the episode.\n\n"
+        trained = list(pool.imap(train_one, jobs))
+    rows = [tested(row, args.out) for row in trained] + reference_rows(seeds)
+    who = "the chaser alone learns, against `flee`" if args.task == "chaser" else "both agents learn"
+    text = (f"Agile chaser ({who}), {args.total_steps} env steps per run, num_envs={args.num_envs}; chasers "
+            f"tested against `flee` over {TEST_EPISODES} episodes of 20 s in the training scenario, a fall "
+            f"ending the episode.\n\n"
             f"{table(rows)}\n")  # fmt: skip
-    (Path(args.out) / "results.json").write_text(json.dumps(rows, indent=1))
-    (Path(args.out) / "results.md").write_text(text)
+    name = "results" if args.task == "chaser" else f"results_{args.task}"
+    (Path(args.out) / f"{name}.json").write_text(json.dumps(rows, indent=1))
+    (Path(args.out) / f"{name}.md").write_text(text)
     print(text)
     print(f"{time.perf_counter() - t0:.0f} s")
 

@@ -11,7 +11,7 @@ import pytest
 from chase_escape import MLPPolicy, rollout
 from chase_escape.core.records import EpisodeSpec
 from chase_escape.core.scenarios import SCENARIOS
-from chase_escape.envs.batched import BatchedParallelEnv
+from chase_escape.envs.batched import BatchedGame, BatchedParallelEnv
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
 from chase_escape.runtime.batched_rollout import rollout_batch
@@ -273,3 +273,25 @@ def test_forward_only_escapees_are_the_single_env_episodes():
     env.close()
     _assert_same(single, rollout_batch(kw, ["pursuit"] * 4, escapees, list(range(4))))
     assert min(speeds) >= 0.0 and max(speeds) > 0.5
+
+
+def test_batched_state_rows_are_the_single_env_states():
+    kw = {"chaser": "agile", "scenario": "learned", "max_steps": 80}
+    rng = np.random.default_rng(2)
+    actions = rng.uniform(-1, 1, (80, 3, 2, 2))
+    game = BatchedGame(**kw)
+    game.reset([4, 5, 6])
+    states = [game.state()]
+    for a in actions:
+        game.step(a[:, 0], a[:, 1])
+        states.append(game.state())
+    env = ChaseEscapeEnv(**kw)
+    for row, seed in enumerate((4, 5, 6)):
+        env.reset(seed=seed)
+        np.testing.assert_allclose(env.state(), states[0][row], atol=1e-6)
+        for t, a in enumerate(actions):
+            if not env.agents:
+                break
+            env.step({"chaser_0": a[row, 0], "escapee_0": a[row, 1]})
+            np.testing.assert_allclose(env.state(), states[t + 1][row], atol=1e-5)
+    env.close()

@@ -112,3 +112,78 @@ def test_resume_continues_exactly(tmp_path):
     a = whole.policies()["chaser"].get_params()
     b = again.policies()["chaser"].get_params()
     assert np.array_equal(a, b)
+
+
+def _full_speed_full_turn(trainer):
+    """Fix the chaser's actor at full speed and full turn rate, which tips the agile chaser over."""
+    with torch.no_grad():
+        last = trainer.state.learner.nets["chaser_0"].actor[-2]
+        last.weight.zero_()
+        last.bias.fill_(5.0)
+
+
+def test_budget_counts_env_steps_whatever_the_episode_lengths(tmp_path):
+    # the actor plays (learning_starts=0) but is never updated (updates_per_step=0)
+    kw = {"chaser": "agile", "escapee": "flee", "scenario": "learned", "learning_starts": 0, "updates_per_step": 0.0,
+          "total_steps": 750}  # fmt: skip
+    tr = _trainer(tmp_path, **kw)
+    _full_speed_full_turn(tr)
+    assert tr.train() is True
+    lengths = [row["steps"] for row in tr.state.log]
+    assert tr.state.steps == sum(lengths) == tr.state.buffer.size == 750
+    assert len(lengths) > 20 and max(lengths) < 50  # a fall ends each episode within a second
+    tr.close()
+    full = _trainer(tmp_path / "escape", **kw, mode="escape")  # a fall no longer ends the episode
+    _full_speed_full_turn(full)
+    full.train()
+    assert full.state.steps == 750 and [row["steps"] for row in full.state.log] == [200, 200, 200, 150]
+    assert full.state.buffer.data["state"][199, 5] == 1.0  # the agile state's fallen flag
+    full.close()
+
+
+def test_config_refuses_no_budget_an_unknown_mode_and_a_batched_laikago():
+    with pytest.raises(ValueError, match="at least one budget"):
+        config_for("matd3", total_steps=0, episodes=0, max_seconds=0)
+    with pytest.raises(ValueError, match=r"mode: expected one of \('chase', 'escape'\), got 'run'"):
+        config_for("matd3", mode="run")
+    with pytest.raises(ValueError, match="num_envs=4: the batched game has the kinematic chasers"):
+        config_for("maddpg", chaser="laikago", num_envs=4)
+
+
+@pytest.mark.parametrize("algo,escapee_learns", [("matd3", False), ("maddpg", True)])
+def test_one_batched_game_stores_what_the_single_env_stores(tmp_path, algo, escapee_learns):
+    """``num_envs=1`` (the batched game through ``play_batch``) against ``num_envs=0`` (the single
+    env through ``play``): the same transitions in the buffer and the same weights after updates."""
+    runs = []
+    for n in (0, 1):
+        task = {"chaser": "agile", "escapee": "flee", "escapee_learns": escapee_learns, "eval_every": 10**6}
+        cfg = config_for(algo, **task, seed=3, num_envs=n, total_steps=700, learning_starts=200, batch_size=64,
+                         eval_episodes=1)  # fmt: skip
+        tr = MATD3Trainer(algo, cfg, tmp_path / f"n{n}")
+        tr.train()
+        buf = tr.state.buffer
+        runs.append(({k: v[: buf.size].copy() for k, v in buf.data.items()}, tr.state.learner.updates,
+                     [row["steps"] for row in tr.state.log], tr.policies()["chaser"].get_params()))  # fmt: skip
+        tr.close()
+    (single, updates, lengths, params), (batched, b_updates, b_lengths, b_params) = runs
+    assert min(lengths) < 200 and updates > 200  # falls ended episodes; learning ran
+    assert (updates, lengths) == (b_updates, b_lengths)
+    for key in single:
+        assert np.array_equal(single[key], batched[key]), key
+    assert np.array_equal(params, b_params)
+
+
+def test_batched_rounds_store_every_episode_of_the_batch(tmp_path):
+    cfg = config_for("matd3", chaser="unicycle", escapee="flee", escapee_learns=False, num_envs=8, total_steps=2000,
+                     learning_starts=10**6, max_steps=100, eval_every=10**6, eval_episodes=1)  # fmt: skip
+    tr = MATD3Trainer("matd3", cfg, tmp_path / "b")
+    assert tr.train() is True
+    s = tr.state
+    # the unicycle cannot fall: every round is 8 episodes of 100 steps, the budget cuts the third
+    assert s.steps == s.buffer.size == 2000 and [row["steps"] for row in s.log] == [800, 800, 400]
+    done = s.buffer.data["done"][: s.buffer.size]
+    assert not done.any()  # time limits are truncations: the critic bootstraps through them
+    # each episode's next actions are its own following actions (row k of a step is episode k)
+    act, next_act = s.buffer.data["act_chaser_0"], s.buffer.data["next_act_chaser_0"]
+    assert np.array_equal(next_act[:8], act[8:16]) and np.array_equal(next_act[792:800], act[792:800])
+    tr.close()

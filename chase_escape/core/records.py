@@ -48,6 +48,24 @@ class Transition(NamedTuple):
     next_state: np.ndarray | None = None
 
 
+class BatchTransition(NamedTuple):
+    """One step of N episodes side by side (what ``batched_rollout.play_batch`` yields): arrays with
+    one row per episode. Rows where ``active`` is False did not step (their episode had ended):
+    their values are the frozen last ones and a learner skips them. ``symmetry``: the symmetry
+    penalty subtracted from each row's chaser reward (``None`` when ``symmetry_weight`` is 0)."""
+
+    obs: dict[str, np.ndarray]
+    actions: dict[str, np.ndarray]
+    rewards: dict[str, np.ndarray]
+    next_obs: dict[str, np.ndarray]
+    terminations: np.ndarray
+    truncations: np.ndarray
+    active: np.ndarray
+    state: np.ndarray | None = None
+    next_state: np.ndarray | None = None
+    symmetry: np.ndarray | None = None
+
+
 @dataclass
 class Episode:
     """One episode; ``outcome`` is ``"catch"`` (caught before any fall), ``"fall"`` or ``"escape"``."""

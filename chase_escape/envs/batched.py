@@ -243,6 +243,16 @@ class BatchedGame:
                                                                     self.cyaw, np)  # fmt: skip
         return {CHASER: chaser, ESCAPEE: escapee}
 
+    def state(self) -> np.ndarray:
+        """``(N, state_dim)`` float32, row ``i`` the single env's ``state()`` of episode ``i``: chaser
+        ``x, y, yaw, v, omega`` (and ``fallen`` for the agile chaser), escapee ``x, y, yaw`` and
+        ``step / max_steps``."""
+        cols = [self.cx, self.cy, self.cyaw, self.v, self.omega]
+        if self.agile:
+            cols.append(self.fallen.astype(np.float64))
+        cols += [self.ex, self.ey, self.eyaw, self.steps / self.max_steps]
+        return np.stack(cols, axis=1).astype(np.float32)
+
     def info(self, i: int) -> dict[str, Any]:
         """Episode ``i``'s info dict, as the single env's (for escapees that read it)."""
         return {

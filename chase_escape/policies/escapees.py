@@ -149,6 +149,13 @@ class FleeEscapee:
         w = max(-self.limits.max_turn_rate, min(self.limits.max_turn_rate, self.gain * away))
         return self.speed, w
 
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """:meth:`act` on every row of ``(N, 3)`` observations, bit for bit: twists ``(N, 2)``."""
+        x, y = observations[:, 0].astype(np.float64), observations[:, 1].astype(np.float64)
+        away = wrap_angle(np.arctan2(y, x) + math.pi)
+        w = np.maximum(-self.limits.max_turn_rate, np.minimum(self.limits.max_turn_rate, self.gain * away))
+        return np.stack((np.full(len(w), float(self.speed)), w), axis=1)
+
 
 class CircleEscapee:
     """A constant twist: circles of radius ``speed / turn_rate``."""

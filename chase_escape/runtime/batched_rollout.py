@@ -14,17 +14,18 @@ arguments. The executors call it for every chunk of tasks on a kinematic chaser
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, cast
 
 import numpy as np
 
-from chase_escape.core.records import CHASER, ESCAPEE, Episode
+from chase_escape.core.records import CHASER, ESCAPEE, BatchTransition, Episode
+from chase_escape.core.rules import TIME_LIMIT
 from chase_escape.envs.batched import BatchedGame, _check_batch_actions
 from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
 from chase_escape.policies.mlp import mlp_forward
 from chase_escape.policies.scripted import pursuit_actions
-from chase_escape.robots import robot_class
+from chase_escape.robots import KinematicConfig, robot_class
 from chase_escape.robots.unicycle import commanded_twist
 
 #: Distinct MLP weight sets (chasers' and escapees' together) per batch. Every step reads each set
@@ -136,6 +137,13 @@ class _PolicyGroups:
             self.groups.append((rows_arr, fn))
         self.single = single
 
+    @classmethod
+    def whole(cls, n: int, policy: Batched) -> _PolicyGroups:
+        """Every row played by one :class:`Batched` policy."""
+        groups = cls([], {}, None)
+        groups.n, groups.groups = n, [(np.arange(n), policy)]
+        return groups
+
     def __call__(self, obs: np.ndarray, active: np.ndarray, act_dim: int) -> np.ndarray:
         """Actions for every episode; rows of finished episodes are computed (on their frozen last
         observation, cheaper than gathering the live rows' weights) and ignored by the game."""
@@ -212,24 +220,91 @@ def _batches(chasers: Sequence[Any], escapees: Sequence[Any], max_batch: int | N
     return parts
 
 
-def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
-    from chase_escape.envs.pettingzoo_env import _check_action
-    from chase_escape.policies.actors import Actor, PursuitChaser, escapee_name
-    from chase_escape.policies.escapees import MLPEscapee, NamedEscapee, StaticEscapee
-    from chase_escape.runtime.rollouts import escapee_rng
+class Batched:
+    """A policy of the whole batch, for :func:`play_batch`: ``fn(obs)`` maps the observations of
+    every episode, ``(N, obs_dim)``, to their normalised actions ``(N, 2)`` (a learner's actor with
+    its exploration noise, one forward for all rows)."""
 
+    def __init__(self, fn: Callable[[np.ndarray], np.ndarray], name: str = "batched policy") -> None:
+        self.fn, self.name = fn, name
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.fn(obs)
+
+
+def play_batch(
+    game: BatchedGame,
+    chasers: Sequence[Any] | Batched,
+    escapees: Sequence[Any] | Batched,
+    seeds: Sequence[int | None],
+    options: Sequence[dict[str, Any] | None] | None = None,
+    symmetry_weight: float = 0.0,
+    escapee_timeout: float | None = ESCAPEE_TIMEOUT,
+    with_state: bool = False,
+) -> Iterator[BatchTransition]:
+    """Yield the steps of ``len(seeds)`` episodes played side by side in ``game`` (reset here), one
+    :class:`BatchTransition` per step until every episode has ended: episode ``i`` is
+    :func:`chase_escape.runtime.rollouts.play` of ``chasers[i]``, ``escapees[i]``, ``seeds[i]``.
+    ``chasers`` / ``escapees``: one policy per episode (batched where the module docstring says), or
+    one :class:`Batched` policy of all rows. The chaser's reward includes the symmetry term."""
     n = len(seeds)
-    if not (len(chasers) == len(escapees) == n):
-        raise ValueError(f"rollout_batch: expected as many chasers, escapees and seeds, got {len(chasers)}, "
-                         f"{len(escapees)}, {n}")  # fmt: skip
-    game = BatchedGame(**env_kwargs)
-    limits = game.escapee_config
+    for role, specs in (("chasers", chasers), ("escapees", escapees)):
+        if not isinstance(specs, Batched) and len(specs) != n:
+            raise ValueError(f"play_batch: expected as many {role} as seeds ({n}), got {len(specs)}")
     options = list(options) if options is not None else [None] * n
     d_mins = [float((o or {}).get("d_min", game.default_d_min)) for o in options]
+    last_info: dict[int, dict[str, Any]] = {}  # for the policies called one episode at a time
+    chaser_policy = _chaser_players(game, chasers, seeds, symmetry_weight, last_info)
+    escapee_policy = _escapee_players(game, escapees, seeds, escapee_timeout, last_info)
+    obs = game.reset(seeds, d_mins)
+    last_info.update({i: game.info(i) for i in last_info})
+    state = game.state() if with_state else None
+    kinematic = cast(KinematicConfig, game.chaser_config)  # unicycle or agile: one command map and mirror maps
+    robot = robot_class(game.chaser_config)
+    # batched MLPs, built-ins and a Batched learner give actions in [-1, 1]: the env's action check
+    # only matters (and only runs) when some policy is called one episode at a time
+    check_c, check_e = bool(chaser_policy.fallback), bool(escapee_policy.fallback)
+    sym = None
+    while game.active.any():
+        active = game.active.copy()
+        a_c = chaser_policy(obs[CHASER], active, 2)
+        a_e = escapee_policy(obs[ESCAPEE], active, 2)
+        if check_c:
+            a_c = _check_batch_actions(CHASER, a_c, active, n, 2)
+        if check_e:
+            a_e = _check_batch_actions(ESCAPEE, a_e, active, n, 2)
+        if symmetry_weight:  # the single env's symmetry_penalty on arrays, with the robot's mirror maps
+            m = robot.mirror_action(chaser_policy(robot.mirror_observation(obs[CHASER]), active, 2))
+            m = np.minimum(np.maximum(m, -1.0), 1.0)
+            (v0, w0), (v1, w1) = commanded_twist(kinematic, a_c), commanded_twist(kinematic, m)
+            d0, d1 = v0 - v1, w0 - w1
+            sym = symmetry_weight * np.sqrt(d0 * d0 + d1 * d1)
+        rewards = game.step(a_c, a_e)
+        if sym is not None:
+            rewards[CHASER] = rewards[CHASER] - sym
+        next_obs = game.observations()
+        for i in last_info:
+            if active[i]:
+                last_info[i] = game.info(i) | {"reward_distance": float(rewards[ESCAPEE][i])}
+        reasons = game.end_reason
+        truncated = np.array([r == TIME_LIMIT for r in reasons]) & active
+        terminated = np.array([r is not None and r != TIME_LIMIT for r in reasons]) & active
+        next_state = game.state() if with_state else None
+        yield BatchTransition({CHASER: obs[CHASER], ESCAPEE: obs[ESCAPEE]}, {CHASER: a_c, ESCAPEE: a_e}, rewards,
+                              next_obs, terminated, truncated, active, state, next_state, sym)  # fmt: skip
+        obs, state = next_obs, next_state
 
-    # chasers: MLPs and "pursuit" batched, anything else one episode at a time
+
+def _chaser_players(game: BatchedGame, chasers: Sequence[Any] | Batched, seeds: Sequence[int | None],
+                    symmetry_weight: float, last_info: dict[int, dict[str, Any]]) -> _PolicyGroups:  # fmt: skip
+    """The chasers of a batch: MLPs and ``pursuit`` batched, anything else one episode at a time."""
+    from chase_escape.envs.pettingzoo_env import _check_action
+    from chase_escape.policies.actors import Actor, PursuitChaser
+
+    if isinstance(chasers, Batched):
+        return _PolicyGroups.whole(len(seeds), chasers)
     actors: dict[int, Actor] = {}
-    chaser_specs = []
+    chaser_specs: list[Any] = []
     for i, spec in enumerate(chasers):
         actor = Actor("chaser", spec)
         pol = actor.policy
@@ -247,86 +322,100 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
             chaser_specs.append(pol)
             if _mlp_key(pol) is None:  # called per episode: its own copy, as for escapees below
                 actors[i] = Actor("chaser", copy.deepcopy(spec))
-    chaser_policy = _PolicyGroups(chaser_specs, {"pursuit": pursuit_actions},
-                                  lambda i, o: _check_action(CHASER, actors[i].act(o, last_info[i]), (2,)))  # fmt: skip
+                seed = seeds[i]
+                actors[i].reset(None if seed is None else np.random.default_rng([int(seed), 3]))
+                last_info[i] = {}
+    return _PolicyGroups(chaser_specs, {"pursuit": pursuit_actions},
+                         lambda i, o: _check_action(CHASER, actors[i].act(o, last_info[i]), (2,)))  # fmt: skip
 
-    # escapees: still ones cost nothing, MLPs batched (normalised actions, as MLPEscapee gives them)
-    names, escapee_specs, e_actors = [], [], {}
+
+def _escapee_players(game: BatchedGame, escapees: Sequence[Any] | Batched, seeds: Sequence[int | None],
+                     escapee_timeout: float | None, last_info: dict[int, dict[str, Any]]) -> _PolicyGroups:  # fmt: skip
+    """The escapees of a batch: still ones cost nothing, MLPs batched (normalised actions, as
+    ``MLPEscapee`` gives them), anything else one episode at a time."""
+    from chase_escape.policies.actors import Actor
+    from chase_escape.policies.escapees import MLPEscapee, NamedEscapee, StaticEscapee
+    from chase_escape.runtime.rollouts import escapee_rng
+
+    if isinstance(escapees, Batched):
+        return _PolicyGroups.whole(len(seeds), escapees)
+    escapee_specs: list[Any] = []
+    e_actors: dict[int, Actor] = {}
+    vectorised: dict[str, Any] = {"still": lambda o: np.zeros((len(o), 2))}
+    resolved: dict[int, Any] = {}  # an escapee spec shared by many rows is looked up once
     for i, spec in enumerate(escapees):
-        names.append(escapee_name(spec))
         policy = (spec.policy if isinstance(spec, NamedEscapee) else spec) if spec is not None else None
+        if id(spec) not in resolved:
+            resolved[id(spec)] = _built_in_flee(spec, game, escapee_timeout)
+        flee = resolved[id(spec)]
         if policy is None or policy == "static" or isinstance(policy, StaticEscapee):
             escapee_specs.append("still")
         elif isinstance(policy, MLPEscapee):
             escapee_specs.append(policy.policy)
+        elif flee is not None:  # one array expression for every row that flees alike
+            key = f"flee {flee[0].speed!r} {flee[0].gain!r} {flee[0].limits!r}"
+            vectorised.setdefault(key, lambda o, f=flee: f[0].act_batch(o) * f[1])
+            escapee_specs.append(key)
         else:
             escapee_specs.append(None)
             # its own copy: episodes of a batch run side by side, and one stateful policy object
             # (``random``'s generator, a user's memory) shared by several would mix their states
-            e_actors[i] = Actor("escapee", copy.deepcopy(spec), limits, escapee_timeout)
+            e_actors[i] = Actor("escapee", copy.deepcopy(spec), game.escapee_config, escapee_timeout)
             e_actors[i].reset(escapee_rng(seeds[i]))
-    escapee_policy = _PolicyGroups(escapee_specs, {"still": lambda o: np.zeros((len(o), 2))},
-                                   lambda i, o: e_actors[i].act(o, last_info[i]))  # fmt: skip
-    for i, actor in actors.items():
-        actor.reset(None if seeds[i] is None else np.random.default_rng([int(seeds[i]), 3]))
+            last_info[i] = {}
+    return _PolicyGroups(escapee_specs, vectorised, lambda i, o: e_actors[i].act(o, last_info[i]))
 
-    obs = game.reset(seeds, d_mins)
-    last_info = {i: game.info(i) for i in (*e_actors, *actors)}  # for the policies called one by one
+
+def _built_in_flee(spec: Any, game: BatchedGame, escapee_timeout: float | None) -> tuple[Any, np.ndarray] | None:
+    """``(the policy, its twist-to-action scale)`` where ``spec`` is the built-in ``flee`` escapee
+    (not a subclass, whose ``act`` may differ), else ``None``."""
+    from chase_escape.policies.actors import Actor
+    from chase_escape.policies.escapees import FleeEscapee, NamedEscapee
+
+    if spec is None or not isinstance(spec, (str, NamedEscapee, FleeEscapee)):
+        return None
+    actor = Actor("escapee", spec, game.escapee_config, escapee_timeout)
+    inner = actor.policy.policy if isinstance(actor.policy, NamedEscapee) else actor.policy
+    return (inner, actor.scale) if type(inner) is FleeEscapee else None
+
+
+def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
+    from chase_escape.policies.actors import escapee_name
+
+    n = len(seeds)
+    game = BatchedGame(**env_kwargs)
+    names = [escapee_name(spec) for spec in escapees]
     returns_c, returns_e = np.zeros(n), np.zeros(n)
     sums = np.zeros((n, 4))  # distance, speed, |heading error|, symmetry
     first_catch = np.full(n, -1)
     obs_sum = np.zeros((n, 5)) if obs_stats else None
     obs_sq = np.zeros((n, 5)) if obs_stats else None
-    kinematic = game.chaser_config  # unicycle or agile: the same command map and mirror maps
-    robot = robot_class(kinematic)
-    # batched MLPs and built-ins give finite actions in [-1, 1]: the env's action check only matters
-    # (and only runs) when some policy is called one episode at a time
-    check_c, check_e = bool(chaser_policy.fallback), bool(escapee_policy.fallback)
-    while game.active.any():
-        active = game.active.copy()
-        everyone = bool(active.all())
-        o_c = obs[CHASER]
+    for t in play_batch(game, chasers, escapees, seeds, options, symmetry_weight, escapee_timeout):
+        active = t.active
         if obs_stats:
-            o64 = o_c.astype(np.float64)
+            o64 = t.obs[CHASER].astype(np.float64)
             obs_sum[active] += o64[active]
             obs_sq[active] += (o64 * o64)[active]
-        a_c = chaser_policy(o_c, active, 2)
-        a_e = escapee_policy(obs[ESCAPEE], active, 2)
-        if check_c:
-            a_c = _check_batch_actions(CHASER, a_c, active, n, 2)
-        if check_e:
-            a_e = _check_batch_actions(ESCAPEE, a_e, active, n, 2)
-        if symmetry_weight:  # the single env's symmetry_penalty on arrays, with the robot's mirror maps
-            m = robot.mirror_action(chaser_policy(robot.mirror_observation(o_c), active, 2))
-            m = np.minimum(np.maximum(m, -1.0), 1.0)
-            (v0, w0), (v1, w1) = commanded_twist(kinematic, a_c), commanded_twist(kinematic, m)
-            d0, d1 = v0 - v1, w0 - w1
-            sym = np.sqrt(d0 * d0 + d1 * d1)
-        rewards = game.step(a_c, a_e)
-        r_c = rewards[CHASER] - symmetry_weight * sym if symmetry_weight else rewards[CHASER]
-        if everyone:
+        r_c, r_e = t.rewards[CHASER], t.rewards[ESCAPEE]
+        if active.all():
             returns_c += r_c
-            returns_e += rewards[ESCAPEE]
+            returns_e += r_e
             sums[:, 0] += game.distance
             sums[:, 1] += game.v
             sums[:, 2] += np.abs(game.heading_error)
-            if symmetry_weight:
-                sums[:, 3] += -(-symmetry_weight * sym)
+            if t.symmetry is not None:
+                sums[:, 3] += t.symmetry
         else:
             returns_c[active] += r_c[active]
-            returns_e[active] += rewards[ESCAPEE][active]
+            returns_e[active] += r_e[active]
             sums[active, 0] += game.distance[active]
             sums[active, 1] += game.v[active]
             sums[active, 2] += np.abs(game.heading_error[active])
-            if symmetry_weight:
-                sums[active, 3] += -(-symmetry_weight * sym[active])
+            if t.symmetry is not None:
+                sums[active, 3] += t.symmetry[active]
         if game.caught.any():
             new_catch = active & game.caught & (first_catch < 0)
             first_catch[new_catch] = game.steps[new_catch]
-        obs = game.observations()
-        for i in last_info:
-            if active[i]:
-                last_info[i] = game.info(i) | {"reward_distance": float(rewards[ESCAPEE][i])}
 
     episodes = []
     for i in range(n):
