@@ -18,7 +18,11 @@ The rows train with the robot's preset and ``STUDY_OVERRIDES``; MADDPG / MATD3 w
 - ``sine``: catch rate (%) on the paper's sine curves (Table II, top); ``sine_fast``: on the same
   curves run at 2.3 m/s (``FAST_SINE``), where the paper's set saturates;
 - ``best_response_escape``: the rate (%) at which K fresh escapees trained against this chaser alone
-  escape it (:mod:`.best_response`; lower is better), ``best_response_held`` = 100 minus it.
+  escape it (:mod:`.best_response`; lower is better), ``best_response_held`` = 100 minus it;
+- ``unseen_scripted``: catch rate (%) in the held-out test against scripted escapees of other
+  families than the LearnToEscape networks every row trains against (``SCRIPTED_UNSEEN``, written
+  without reference to any training: fleeing straight, circling, random twists, breaking sideways
+  at close range, fleeing on a zigzag), the mean over the families of ``episodes`` each.
 
 The aggregate gives, per metric and row, the mean and IQM over seeds with 95 % bootstrap intervals
 and the probability that pi_adversary beats the row, ``P(pi_adversary > row)`` with its interval.
@@ -47,7 +51,10 @@ METRICS = {
     "sine": "sine-curve catch (%)",
     "sine_fast": "sine-curve catch, targets at 2.3 m/s (%)",
     "best_response_held": "100 - best-response escape rate (%)",
+    "unseen_scripted": "unseen catch, scripted escapees of other families (%)",
 }
+#: the scripted escapees of ``unseen_scripted`` (built-ins of :mod:`chase_escape.policies.escapees`)
+SCRIPTED_UNSEEN = ("flee", "circle", "random", "sidestep", "weave")
 REFERENCE = "pi_adversary"
 
 
@@ -134,6 +141,24 @@ def evaluate_pooled(entry: paper_tables.ChaserEntry, robot: str, heldout: dict[i
     return paper_tables.unseen_test([entry], pooled, episodes, executor, robot)["rows"][entry.label]
 
 
+def evaluate_scripted(entry: paper_tables.ChaserEntry, robot: str, episodes: int, executor: Any) -> dict[str, Any]:
+    """Unseen catch against each of ``SCRIPTED_UNSEEN``: ``{"catch_rate", "fall_rate", "per_family"}``,
+    the rates the mean over the families."""
+    per_family = {}
+    for name in SCRIPTED_UNSEEN:
+        row = paper_tables.unseen_test([entry], [name], episodes, executor, robot)["rows"][entry.label]
+        per_family[name] = {"catch_rate": row["catch_rate"], "fall_rate": row["fall_rate"]}
+    mean = {k: sum(f[k] for f in per_family.values()) / len(per_family) for k in ("catch_rate", "fall_rate")}
+    return {**mean, "per_family": per_family}
+
+
+def record_scripted(result: dict[str, Any], scripted: dict[str, Any]) -> dict[str, Any]:
+    """``result`` with ``evaluate_scripted``'s outcome (and which families it covers)."""
+    fall_rates = {**result.get("fall_rates", {}), "unseen_scripted": scripted["fall_rate"]}
+    return {**result, "unseen_scripted": scripted["catch_rate"], "scripted_families": list(SCRIPTED_UNSEEN),
+            "unseen_scripted_per_family": scripted["per_family"], "fall_rates": fall_rates}  # fmt: skip
+
+
 def record_pooled(result: dict[str, Any], pooled: dict[str, Any], heldout: dict[int, list[str]]) -> dict[str, Any]:
     """``result`` with ``evaluate_pooled``'s outcome on ``heldout``: its catch rate, fall rate and
     the pool it was tested on (which seeds, how many adversaries), so that a grown pool is seen."""
@@ -173,8 +198,9 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
     """Per seed: train every row (resuming) and each of ``variants`` (``VARIANTS`` names), then test
     each chaser on what its own seed gives (a variant's own-seed unseen test uses the seed's
     pi_adversary's held-out set, as every row's does); then unseen catch on the pooled held-out sets
-    of ``seeds``; then the aggregate. Every result is a file under ``out/evaluations`` written once,
-    so a rerun continues where it stopped and a partial study already aggregates the seeds it has."""
+    of ``seeds``, and against the scripted escapees; then the aggregate. Every result is a file
+    under ``out/evaluations`` written once, so a rerun continues where it stopped and a partial
+    study already aggregates the seeds it has."""
     from chase_escape.runtime.executors import make_executor
 
     out = Path(out)
@@ -213,6 +239,16 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
                 print(f"== pooled unseen test of {entry.label} of seed {seed}", flush=True)
                 executor = executor or make_executor("pool", workers=workers)
                 result = record_pooled(result, evaluate_pooled(entry, robot, heldout, episodes, executor), heldout)
+                atomic_write_bytes(path, json.dumps(result, indent=1).encode())
+        for seed in seeds:
+            for entry in chasers_of_seed(out, robot, seed, variants):
+                path = evaluations / f"{entry.label}_seed{seed}.json"
+                result = json.loads(path.read_text())
+                if result.get("scripted_families") == list(SCRIPTED_UNSEEN):
+                    continue
+                print(f"== scripted unseen test of {entry.label} of seed {seed}", flush=True)
+                executor = executor or make_executor("pool", workers=workers)
+                result = record_scripted(result, evaluate_scripted(entry, robot, episodes, executor))
                 atomic_write_bytes(path, json.dumps(result, indent=1).encode())
     finally:
         if executor is not None:
@@ -389,12 +425,14 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
 __all__ = [
     "ACTOR_CRITIC_EPISODES",
     "METRICS",
+    "SCRIPTED_UNSEEN",
     "STUDY_OVERRIDES",
     "VARIANTS",
     "aggregate",
     "chasers_of_seed",
     "evaluate_own",
     "evaluate_pooled",
+    "evaluate_scripted",
     "export",
     "export_run_folder",
     "export_tables",

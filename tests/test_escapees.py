@@ -154,3 +154,26 @@ def _still_chaser(obs):
 def test_flee_runs_away_from_a_still_chaser():
     ev = evaluate({"chaser": "unicycle", "scenario": "learned"}, _still_chaser, "flee", episodes=2)
     assert all(e.returns["escapee_0"] > 3.0 for e in ev.episodes)  # 8 m of running, mostly away
+
+
+def test_sidestep_flees_far_and_breaks_at_right_angles_to_the_chaser_close_by():
+    sidestep, flee = make_escapee("sidestep"), make_escapee("flee")
+    far = np.array([-3.0, 1.0, 0.0], np.float32)  # the chaser's pose in the dot-bot's frame
+    assert sidestep.act(far, {}) == flee.act(far, {})
+    # 1 m behind, heading at the dot-bot, which is on its line: it breaks to the left (+pi/2)
+    assert sidestep.act(np.array([-1.0, 0.0, 0.0], np.float32), {}) == (2.0, 2.0)
+    # the dot-bot is right of the chaser's line of travel: it breaks right
+    assert sidestep.act(np.array([-1.0, 0.5, 0.0], np.float32), {}) == (2.0, -2.0)
+    # the chaser passing 1 m to its right, heading +x: it runs off to the left, at right angles to it
+    assert sidestep.act(np.array([0.0, -1.0, 0.0], np.float32), {}) == (2.0, 2.0)
+    sidestep_slow = make_escapee("sidestep", gain=0.5)
+    v, w = sidestep_slow.act(np.array([0.0, -1.0, 0.5], np.float32), {})  # heading 0.5: target 0.5 + pi/2
+    assert (v, w) == (2.0, pytest.approx(0.5 * (float(np.float32(0.5)) + np.pi / 2)))
+
+
+def test_weave_switches_its_offset_every_period():
+    weave = make_escapee("weave", period_steps=3, angle=0.25, gain=1.0)
+    weave.reset(np.random.default_rng(0))
+    behind = np.array([-2.0, 0.0, 0.0], np.float32)  # straight away is straight ahead
+    turns = [weave.act(behind, {})[1] for _ in range(7)]
+    assert turns == pytest.approx([0.25, 0.25, 0.25, -0.25, -0.25, -0.25, 0.25])

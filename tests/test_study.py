@@ -199,7 +199,10 @@ def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_pa
     assert all(("pfsp_weights" in r) == (r["kind"] == "chase" and r["generation"] > 1) for r in log)
     result = json.loads((out / "evaluations" / "pi_adversary_pfsp_seed0.json").read_text())
     assert result["row"] == "pi_adversary_pfsp" and result["pooled_seeds"] == [0]
-    assert {"unseen_own", "sine", "sine_fast", "best_response_held"} <= set(result)
+    assert {"unseen_own", "sine", "sine_fast", "best_response_held", "unseen_scripted"} <= set(result)
+    per_family = result["unseen_scripted_per_family"]
+    assert list(per_family) == list(study.SCRIPTED_UNSEEN) == result["scripted_families"]
+    assert result["unseen_scripted"] == pytest.approx(sum(f["catch_rate"] for f in per_family.values()) / 5)
     entries = study.export(out, tmp_path / "commit", "chase-escape study", "test machine")
     variant = [e for e in entries if e["name"].startswith("claim study, variant pfsp, seed 0, adversary: ")]
     assert variant and all("VARIANTS['pfsp']" in e["preset"] for e in variant)

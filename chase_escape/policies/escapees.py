@@ -22,7 +22,8 @@ evaluation, the CLI):
 
 Built-ins: ``static`` (stays still: Algorithm 1's pi_a^0), ``random`` (a random twist held for
 ``hold_steps``), ``flee`` (runs straight away from the chaser at full speed), ``circle`` (constant
-twist).
+twist), ``sidestep`` (flees, and breaks at right angles to the chaser's heading when it comes
+close), ``weave`` (flees on a zigzag).
 """
 
 from __future__ import annotations
@@ -172,6 +173,58 @@ class CircleEscapee:
         return self.speed, self.turn_rate
 
 
+class SidestepEscapee:
+    """Flees (as ``flee``) until the chaser is within ``trigger`` m, then runs at right angles to the
+    chaser's heading, to the side of it the dot-bot is on: a chaser at speed must turn hard to
+    follow, which costs a legged robot (or the agile chaser) speed or a fall."""
+
+    action_units = "twist"
+
+    def __init__(self, speed: float = 2.0, trigger: float = 1.2, gain: float = 4.0,
+                 limits: DotBotConfig = DotBotConfig()) -> None:  # fmt: skip
+        self.speed, self.trigger, self.gain, self.limits = speed, trigger, gain, limits
+
+    def reset(self, rng: np.random.Generator) -> None:
+        pass
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
+        x, y, heading = (float(v) for v in observation[:3])  # the chaser's pose in the dot-bot's frame
+        if math.hypot(x, y) > self.trigger:
+            target = math.atan2(y, x) + math.pi  # straight away from it
+        else:  # which side of the chaser's line of travel the dot-bot is on (the cross product's sign)
+            side = 1.0 if math.cos(heading) * -y - math.sin(heading) * -x >= 0.0 else -1.0
+            target = heading + side * math.pi / 2
+        w = max(-self.limits.max_turn_rate, min(self.limits.max_turn_rate, self.gain * wrap_angle(target)))
+        return self.speed, w
+
+
+class WeaveEscapee:
+    """Flees on a zigzag: the heading away from the chaser plus an offset of ``+-angle`` (rad) that
+    switches side every ``period_steps`` calls, so that a pursuer keeps turning."""
+
+    action_units = "twist"
+
+    def __init__(self, speed: float = 2.0, angle: float = math.pi / 3, period_steps: int = 250, gain: float = 4.0,
+                 limits: DotBotConfig = DotBotConfig()) -> None:  # fmt: skip
+        self.speed, self.angle, self.period_steps, self.gain, self.limits = (
+            speed,
+            angle,
+            int(period_steps),
+            gain,
+            limits,
+        )
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.t = 0
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> tuple[float, float]:
+        x, y = float(observation[0]), float(observation[1])
+        offset = self.angle if (self.t // self.period_steps) % 2 == 0 else -self.angle
+        self.t += 1
+        w = self.gain * wrap_angle(math.atan2(y, x) + math.pi + offset)
+        return self.speed, max(-self.limits.max_turn_rate, min(self.limits.max_turn_rate, w))
+
+
 class MLPEscapee:
     """A learned escapee: an ``MLPPolicy`` whose ``[-1, 1]`` outputs are the env's action as they are
     (the env scales them by its own dot-bot limits)."""
@@ -213,6 +266,8 @@ BUILTIN_ESCAPEES: dict[str, Callable[..., Any]] = {
     "random": RandomEscapee,
     "flee": FleeEscapee,
     "circle": CircleEscapee,
+    "sidestep": SidestepEscapee,
+    "weave": WeaveEscapee,
 }
 TRUSTED_ESCAPEES = cast("tuple[type, ...]", (*BUILTIN_ESCAPEES.values(), MLPEscapee))  # the built-ins are classes
 ESCAPEES = Registry("escapee", ENTRY_POINT_GROUP, BUILTIN_ESCAPEES)
