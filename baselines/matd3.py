@@ -323,7 +323,9 @@ class MATD3Trainer:
         debt = 0.0
         n = catches = 0
         for t in play_batch(self.game, chaser, escapee, seeds, with_state=True):
-            k = s.buffer.add_batch(t, first=n == 0)
+            # the budget is in env steps: its last batched step stores only the rows it has left
+            limit = cfg.total_steps - s.steps if cfg.total_steps else None
+            k = s.buffer.add_batch(t, first=n == 0, limit=limit)
             for a in AGENTS:
                 ret[a] += t.rewards[a]  # 0 on the rows that did not step
             n += k

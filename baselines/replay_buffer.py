@@ -37,12 +37,12 @@ class ReplayBuffer:
                     f"next_act_{a}": t.actions[a], f"rew_{a}": t.rewards[a]}  # fmt: skip
         self.add(row)
 
-    def add_batch(self, t: BatchTransition, first: bool) -> int:
-        """Store the rows of a ``play_batch`` step that stepped (``t.active``), as :meth:`add_transition`
-        stores each: every episode's next actions are filled by its own following transition
-        (``first=False``). Returns how many transitions were stored."""
+    def add_batch(self, t: BatchTransition, first: bool, limit: int | None = None) -> int:
+        """Store the rows of a ``play_batch`` step that stepped (``t.active``; at most the first
+        ``limit`` of them), as :meth:`add_transition` stores each: every episode's next actions are
+        filled by its own following transition (``first=False``). Returns how many were stored."""
         assert t.state is not None and t.next_state is not None, "play_batch(..., with_state=True) gives the states"
-        rows = np.flatnonzero(t.active)
+        rows = np.flatnonzero(t.active)[:limit]
         k = len(rows)
         if not first and self.size:
             prev = self._row_pos[rows]

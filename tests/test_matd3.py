@@ -174,13 +174,14 @@ def test_one_batched_game_stores_what_the_single_env_stores(tmp_path, algo, esca
 
 
 def test_batched_rounds_store_every_episode_of_the_batch(tmp_path):
-    cfg = config_for("matd3", chaser="unicycle", escapee="flee", escapee_learns=False, num_envs=8, total_steps=2000,
+    cfg = config_for("matd3", chaser="unicycle", escapee="flee", escapee_learns=False, num_envs=8, total_steps=2003,
                      learning_starts=10**6, max_steps=100, eval_every=10**6, eval_episodes=1)  # fmt: skip
     tr = MATD3Trainer("matd3", cfg, tmp_path / "b")
     assert tr.train() is True
     s = tr.state
     # the unicycle cannot fall: every round is 8 episodes of 100 steps, the budget cuts the third
-    assert s.steps == s.buffer.size == 2000 and [row["steps"] for row in s.log] == [800, 800, 400]
+    # inside a step (its 51st, of which 3 rows are stored)
+    assert s.steps == s.buffer.size == 2003 and [row["steps"] for row in s.log] == [800, 800, 403]
     done = s.buffer.data["done"][: s.buffer.size]
     assert not done.any()  # time limits are truncations: the critic bootstraps through them
     # each episode's next actions are its own following actions (row k of a step is episode k)
