@@ -20,7 +20,9 @@ protocols measured (``PROTOCOLS``):
     python benchmarks/marl_fall_protocol.py --out runs/marl_fall_protocol [--seeds 0,1] \\
         [--total-steps 200000] [--num-envs 8] [--workers 2]
 
-Re-running the command reads finished runs back and resumes unfinished ones. It writes
+Re-running the command reads finished runs back and resumes unfinished ones. ``--export DEST``
+(after a run, for a commit) copies each run's ``chaser.npz``, ``metrics.csv`` and the results into
+``DEST`` and adds the chasers to ``docs/results/manifest.json``. It writes
 ``results.json`` and ``results.md`` (``results_both.*`` for ``--task both``): one row per algo x
 protocol, the mean over seeds and each seed.
 """
@@ -54,9 +56,13 @@ TEST_EPISODES, TEST_SEED = 50, 123_456
 
 
 def test_chaser(chaser: Any) -> dict[str, float]:
-    """Catch / fall figures of a chaser against ``flee`` under the tests' rule."""
+    """Catch / fall figures of a chaser against ``flee`` under the tests' rule, in 20-s episodes and
+    (``*_4s``) in episodes as long as the training ones."""
     s = evaluate(TEST_ENV, chaser, "flee", TEST_EPISODES, TEST_SEED).summary
-    return {k: float(s[k]) for k in ("catch_rate", "mean_catches", "fall_rate", "mean_length")}
+    short = evaluate({**TEST_ENV, "max_steps": 200}, chaser, "flee", TEST_EPISODES, TEST_SEED).summary
+    return {**{k: float(s[k]) for k in ("catch_rate", "mean_catches", "fall_rate", "mean_length")},
+            "catch_rate_4s": float(short["catch_rate"]), "fall_rate_4s": float(short["fall_rate"]),
+            "chaser_return_4s": float(short["chaser_return_mean"])}  # fmt: skip
 
 
 def run_name(algo: str, protocol: str, seed: int, task: str) -> str:
@@ -105,9 +111,11 @@ def reference_rows(seeds: list[int]) -> list[dict[str, Any]]:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    keys = ("catch_rate", "mean_catches", "fall_rate", "mean_length")
-    lines = ["| algo | protocol | catch % | catches / ep | fall % | length | env steps | updates | s | per seed "
-             "(catch % / fall %) |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    keys = ("catch_rate", "mean_catches", "fall_rate", "mean_length", "catch_rate_4s", "fall_rate_4s",
+            "chaser_return_4s")  # fmt: skip
+    lines = ["| algo | protocol | catch % | catches / ep | fall % | length | 4 s: catch % | 4 s: fall % | 4 s: return "
+             "| env steps | updates | s | per seed (catch % / fall %) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["algo"], r["protocol"]), []).append(r)
@@ -118,9 +126,38 @@ def table(rows: list[dict[str, Any]]) -> str:
         seeds = ", ".join(f"{r['catch_rate']:.0f} / {r['fall_rate']:.0f}" for r in sorted(rs, key=lambda r: r["seed"]))
         lines.append(
             f"| {algo} | {protocol} | {mean['catch_rate']:.1f} | {mean['mean_catches']:.2f} | "
-            f"{mean['fall_rate']:.1f} | {mean['mean_length']:.0f} | {' | '.join(budget)} | {seeds} |"
+            f"{mean['fall_rate']:.1f} | {mean['mean_length']:.0f} | {mean['catch_rate_4s']:.1f} | "
+            f"{mean['fall_rate_4s']:.1f} | {mean['chaser_return_4s']:.2f} | {' | '.join(budget)} | {seeds} |"
         )
     return "\n".join(lines)
+
+
+def export(out: str, dest: str, command: str, machine: str, manifest: str = "docs/results/manifest.json") -> None:
+    """Copy the runs' chasers, their metrics and the results tables into ``dest``; list the chasers
+    in ``manifest`` (an entry per path, replaced if present)."""
+    import shutil
+
+    src, target = Path(out), Path(dest)
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("results.json", "results.md", "results_both.json", "results_both.md"):
+        if (src / name).exists():
+            shutil.copy2(src / name, target / name)
+    book = json.loads(Path(manifest).read_text())
+    entries = {e["path"]: e for e in book["policies"]}
+    for done in sorted(src.glob("*/protocol_result.json")):
+        row, run = json.loads(done.read_text()), done.parent
+        (target / run.name).mkdir(exist_ok=True)
+        for name in ("chaser.npz", "metrics.csv"):
+            shutil.copy2(run / name, target / run.name / name)
+        path = str(target / run.name / "chaser.npz")
+        who = "the chaser alone, against flee" if row.get("task", "chaser") == "chaser" else "both agents learning"
+        entries[path] = {"name": f"fall protocol {row['protocol']}, {row['algo']}, seed {row['seed']} ({who})",
+                         "path": path, "role": "chaser", "robot": "agile", "trainer": row["algo"],
+                         "preset": f"defaults + benchmarks/marl_fall_protocol.py PROTOCOLS[{row['protocol']!r}]",
+                         "command": command, "env_steps": row["env_steps"], "updates": row["updates"],
+                         "wall_clock_s": row["seconds"], "machine": machine}  # fmt: skip
+    book["policies"] = list(entries.values())
+    Path(manifest).write_text(json.dumps(book, indent=1) + "\n")
 
 
 def main() -> None:
@@ -133,7 +170,13 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--task", default="chaser", choices=list(TASKS), help="chaser: it alone learns; both: MARL")
     parser.add_argument("--num-envs", type=int, default=0, help="0: the single env; N: N batched games")
+    parser.add_argument("--export", metavar="DEST", help="copy the finished runs into DEST and list them")
+    parser.add_argument("--command", default="", help="with --export: the command that made the runs")
+    parser.add_argument("--machine", default="2-core development machine, no GPU", help="with --export")
     args = parser.parse_args()
+    if args.export:
+        export(args.out, args.export, args.command, args.machine)
+        return
     seeds = [int(s) for s in args.seeds.split(",")]
     algos, protocols = args.algos.split(","), args.protocols.split(",")
     jobs = [(a, p, s, args.total_steps, args.out, args.task, args.num_envs) for a in algos for p in protocols
@@ -146,7 +189,8 @@ def main() -> None:
     who = "the chaser alone learns, against `flee`" if args.task == "chaser" else "both agents learn"
     text = (f"Agile chaser ({who}), {args.total_steps} env steps per run, num_envs={args.num_envs}; chasers "
             f"tested against `flee` over {TEST_EPISODES} episodes of 20 s in the training scenario, a fall "
-            f"ending the episode.\n\n"
+            f"ending the episode (per seed: catch % / fall % of these), and over {TEST_EPISODES} of 4 s, the "
+            f"training episodes' length (`4 s`: catch %, fall %, mean Eq. 1 return).\n\n"
             f"{table(rows)}\n")  # fmt: skip
     name = "results" if args.task == "chaser" else f"results_{args.task}"
     (Path(args.out) / f"{name}.json").write_text(json.dumps(rows, indent=1))

@@ -155,7 +155,6 @@ __all__ = [
     "Zigzag",
     "env",
     "evaluate",
-    "geometry",
     "list_chasers",
     "list_escapees",
     "load_policy",
@@ -168,7 +167,6 @@ __all__ = [
     "register_escapee",
     "rollout",
     "save_video",
-    "scripted",
     "unregister_chaser",
     "unregister_escapee",
 ]

@@ -247,3 +247,11 @@ def test_each_layer_imports_only_the_layers_below_it():
                 upward.append(f"{_module_name(path)} -> {target}")
     assert {layer(m) for m in modules} >= set(range(len(LAYERS)))  # every layer has modules
     assert not upward, "imports that run up a layer: " + "; ".join(upward)
+
+
+def test_star_import_gives_every_public_name():
+    namespace: dict = {}
+    exec("from chase_escape import *", namespace)  # noqa: S102 - the statement a user types
+    import chase_escape
+
+    assert set(chase_escape.__all__) <= set(namespace) and "parallel_env" in namespace
