@@ -284,7 +284,7 @@ class CMAESTrainer:
             pairs = [(int(s.rng.integers(2**31)), int(s.rng.integers(len(opponents))))
                      for _ in range(c.chase_rollouts)]  # fmt: skip
         env_kw = dict(
-            self.cfg.env_kwargs(stage.scenario, "chase"), max_steps=c.chase_episode_steps(self._chase_count())
+            self.cfg.env_kwargs(stage.scenario, c.chase_mode), max_steps=c.chase_episode_steps(self._chase_count())
         )
         t_cma = time.perf_counter()
         candidates = s.chaser_cma.ask()

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, get_args, get_origin, get_type_hints
 
-from chase_escape.core.keywords import EXECUTORS, GameKeywords, check_executor
+from chase_escape.core.keywords import EXECUTORS, MODES, GameKeywords, check_executor
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
@@ -163,6 +163,11 @@ class CMAESConfig(EnvConfig):
         "pfsp (prioritised fictitious self-play: weight (1 - c)^2 with c the chaser's latest catch rate "
         "against the adversary, floored; not in the paper)",
     )
+    chase_mode: str = _f(
+        "chase",
+        "the chase stages' training rollouts: chase (a fall ends the episode, the paper's and the tests' "
+        "rule) or escape (a fallen chaser stays down until the time limit); evaluations always use chase",
+    )
     escape_rollouts: int = _f(1, "rollouts per escapee candidate")
     escape_d_min_range: tuple[float, float] = _f((0.5, 1.0), "each escapee's d_min is drawn from (low, high]")
     escapee_forward: bool = _f(
@@ -235,6 +240,8 @@ class CMAESConfig(EnvConfig):
             raise ValueError("heldout_per_generation: expected fewer held-out than trained escapees per generation")
         if self.ensemble_sampling not in ENSEMBLE_SAMPLING:
             raise ValueError(f"ensemble_sampling: expected one of {ENSEMBLE_SAMPLING}, got {self.ensemble_sampling!r}")
+        if self.chase_mode not in MODES:
+            raise ValueError(f"chase_mode: expected one of {MODES}, got {self.chase_mode!r}")
         if self.policy not in POLICIES:
             raise ValueError(f"policy: expected one of {POLICIES}, got {self.policy!r}")
         if self.policy != "mlp" and self.chaser != "laikago":

@@ -1,4 +1,4 @@
-"""The seed study (issue 23): does the adversary ensemble teach a chaser more than hand-designed
+"""The seed study: does the adversary ensemble teach a chaser more than hand-designed
 environments do? Every row of :mod:`.reproduce` on several seeds at equal chaser budget, tested
 where no single run can tune to, aggregated with intervals (:mod:`.statistics`).
 
@@ -91,12 +91,17 @@ STUDY_OVERRIDES = ("escapee_forward=true", "warm_sigma0=0.03", "escape_iteration
 #: saturates (pi_circular and pi_zigzag catch 100 %; at 2.3 m/s they catch 54 % and 50 %, pi_cone 26 %,
 #: pursuit 4 %: docs/experiments/study_preset.md)
 FAST_SINE = Sine(speed=2.3)
-#: variants of a row beyond the paper (issue 23, deliverable 6), each ``name: (row, overrides)``: the
+#: variants of a row beyond the paper, each ``name: (row, overrides)``: the
 #: row trained again with the study's preset, budget and seed plus ``overrides``, in
 #: ``out/variants/<name>/seed<s>/``, and tested as the study's rows are, as ``pi_<row>_<name>``.
 #: ``pfsp``: Algorithm 1 meeting the adversaries its chaser catches least most often (prioritised
 #: fictitious self-play, ``CMAESConfig.ensemble_sampling``)
-VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {"pfsp": ("adversary", ("ensemble_sampling=pfsp",))}
+#: ``escape_mode``: pi_circular trained under the actor-critics' fall rule (docs/marl.md): its chase
+#: rollouts in escape mode without the preset's fall terms, to tell whether that rule changes a row
+VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "pfsp": ("adversary", ("ensemble_sampling=pfsp",)),
+    "escape_mode": ("circular", ("chase_mode=escape", "fall_penalty=0", "fall_time_penalty=0")),
+}
 #: MADDPG / MATD3 budgets in episodes (scaled by ``--budget-scale``): what each reached in
 #: pi_adversary's 443 s of training on the idle 2-core machine (docs/results/agile_reproduction_360_seed1),
 #: fixed so that a busy machine changes the study's wall-clock, not its results

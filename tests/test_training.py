@@ -179,3 +179,21 @@ def test_registered_escapees_join_the_training_ensemble(tmp_path):
     assert [a.name for a in trainer.chase_opponents(trainer.stages[0])] == ["static"]
     with pytest.raises(ValueError, match="unknown escapee 'nope'"):
         make_algorithm("cmaes-adversarial", cfg.override(["extra_escapees=nope"]), tmp_path / "bad")
+
+
+@pytest.mark.parametrize("mode", ["chase", "escape"])
+def test_chase_mode_sets_the_fall_rule_of_the_chase_rollouts(tmp_path, mode):
+    # candidates of sigma 1 about a zero mean often saturate the actions (full speed, full turn),
+    # and the agile chaser tips over
+    cfg = CMAESConfig(chaser="agile", generations=1, chase_iterations=(2,), chaser_popsize=12, chase_rollouts=2,
+                      max_steps=400, sigma0=1.0, eval_every=100, eval_episodes=2, executor="serial",
+                      chase_mode=mode)  # fmt: skip
+    trainer = make_algorithm("cmaes-circular", cfg, tmp_path / mode)
+    trainer.train()
+    trainer.close()
+    rows = [json.loads(line) for line in (tmp_path / mode / "metrics.jsonl").read_text().splitlines()]
+    assert all(r["charts/fall_rate"] > 0 for r in rows)
+    full = cfg.chaser_popsize * cfg.chase_rollouts * cfg.max_steps
+    assert all((r["steps"] == full) == (mode == "escape") for r in rows)  # escape mode: falls end nothing
+    with pytest.raises(ValueError, match=r"chase_mode: expected one of \('chase', 'escape'\), got 'run'"):
+        CMAESConfig(chase_mode="run")
