@@ -215,8 +215,9 @@ def _study(args: argparse.Namespace) -> int:
     study = _baselines_module("study")
     seeds = study.parse_seeds(args.seeds)
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    variant_seeds = None if args.variant_seeds is None else study.parse_seeds(args.variant_seeds)
     print(study.run_study(args.out, args.robot, seeds, args.budget_scale, args.set, args.episodes,
-                          args.best_response, args.workers, variants))  # fmt: skip
+                          args.best_response, args.workers, variants, variant_seeds))  # fmt: skip
     return 0
 
 
@@ -387,6 +388,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "comma-separated (chase_escape_baselines.study.VARIANTS)")  # fmt: skip
     st.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of every CMA-ES run's config")  # fmt: skip
+    st.add_argument("--variant-seeds", default=None,
+                    help="train the variants on these seeds only, e.g. 0-1 (default: every --seeds)")  # fmt: skip
     st.set_defaults(func=_study)
 
     bc = sub.add_parser("budget-curve", help="some study rows at other chase budgets, tested as the study tests them")

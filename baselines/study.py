@@ -199,13 +199,15 @@ def chasers_of_seed(out: Path, robot: str, seed: int, variants: Sequence[str] = 
 
 def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 1, 2, 3, 4), budget_scale: float = 1.0,
               overrides: Sequence[str] = (), episodes: int = 100, best_response: str | BestResponseConfig = "study",
-              workers: int = 2, variants: Sequence[str] = ()) -> str:  # fmt: skip
+              workers: int = 2, variants: Sequence[str] = (),
+              variant_seeds: Sequence[int] | None = None) -> str:  # fmt: skip
     """Per seed: train every row (resuming) and each of ``variants`` (``VARIANTS`` names), then test
     each chaser on what its own seed gives (a variant's own-seed unseen test uses the seed's
     pi_adversary's held-out set, as every row's does); then unseen catch on the pooled held-out sets
     of ``seeds``, and against the scripted escapees; then the aggregate. Every result is a file
     under ``out/evaluations`` written once, so a rerun continues where it stopped and a partial
-    study already aggregates the seeds it has."""
+    study already aggregates the seeds it has. ``variant_seeds``: train the variants on these seeds
+    only (``None``: on every seed); the pooled test still pools the held-out sets of ``seeds``."""
     from chase_escape.runtime.executors import make_executor
 
     out = Path(out)
@@ -220,7 +222,7 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
         for seed in seeds:
             print(f"=== seed {seed}", flush=True)
             reproduce.train_all(out / f"seed{seed}", robot, budget_scale, overrides, seed, ACTOR_CRITIC_EPISODES)
-            for name in variants:
+            for name in variants if variant_seeds is None or seed in variant_seeds else ():
                 row, extra = VARIANTS[name]
                 print(f"=== variant {name} of seed {seed}", flush=True)
                 reproduce.train_all(variant_folder(out, name, seed), robot, budget_scale, [*overrides, *extra], seed,
