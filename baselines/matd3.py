@@ -228,7 +228,7 @@ class MATD3Trainer:
     def train(self, max_iterations: int | None = None, callback: Callable[[dict], bool] | None = None) -> bool:
         s, cfg, done = self.state, self.cfg, 0
         last_checkpoint = time.perf_counter()
-        # the progress bar shows the budget that binds first when each is spent at this run's pace
+        # the progress bar counts in the budget most likely to bind: seconds, else env steps, else episodes
         unit, total, start = self._bar_budget()
         bar = self.folder.progress(total, start, f"{self.algo} ({cfg.chaser})", unit)
         while cfg.budget_left(s.steps, s.episode, s.seconds):

@@ -206,13 +206,8 @@ class WeaveEscapee:
 
     def __init__(self, speed: float = 2.0, angle: float = math.pi / 3, period_steps: int = 250, gain: float = 4.0,
                  limits: DotBotConfig = DotBotConfig()) -> None:  # fmt: skip
-        self.speed, self.angle, self.period_steps, self.gain, self.limits = (
-            speed,
-            angle,
-            int(period_steps),
-            gain,
-            limits,
-        )
+        self.speed, self.angle, self.gain, self.limits = speed, angle, gain, limits
+        self.period_steps, self.t = int(period_steps), 0
 
     def reset(self, rng: np.random.Generator) -> None:
         self.t = 0
