@@ -15,7 +15,10 @@ protocols measured (``PROTOCOLS``):
   in m/s: a fall never pays better than standing still), so that the actor-critics and the CMA-ES
   rows they are compared with learn from one reward;
 - ``escape``: training episodes in ``escape`` mode, where a fallen chaser stays down until the time
-  limit and collects Eq. 1's terms as it lies there; no term added to the reward.
+  limit and collects Eq. 1's terms as it lies there; no term added to the reward;
+- ``long_episodes``: Eq. 1 as written, a fall ends the episode, but the training episodes are as
+  long as the test's (20 s): a chaser trained on 4-s episodes never meets what its policy does
+  after 4 s, nor pays for a fall that a time limit would have cut off.
 
     python benchmarks/marl_fall_protocol.py --out runs/marl_fall_protocol [--seeds 0,1] \\
         [--total-steps 200000] [--num-envs 8] [--workers 2]
@@ -46,6 +49,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
     "paper": {"mode": "chase", "fall_penalty": 0.0, "fall_time_penalty": 0.0},
     "fall_terms": {"mode": "chase", "fall_penalty": 2.0, "fall_time_penalty": 2.0},
     "escape": {"mode": "escape", "fall_penalty": 0.0, "fall_time_penalty": 0.0},
+    "long_episodes": {"mode": "chase", "fall_penalty": 0.0, "fall_time_penalty": 0.0, "max_steps": 1000},
 }
 #: ``chaser``: the chaser alone learns, against ``flee``; ``both``: both agents learn (MARL)
 TASKS = {"chaser": {"escapee_learns": False, "escapee": "flee"}, "both": {"escapee_learns": True}}
