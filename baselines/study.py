@@ -237,25 +237,21 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
                 result = evaluate_own(entry, robot, seed, own_heldout, episodes, br, executor)
                 atomic_write_bytes(path, json.dumps(result, indent=1).encode())
         heldout = pooled_heldout(out, list(seeds))
-        for seed in seeds:
+        for seed in seeds:  # the tests that need every seed's rows, or came after the first ones
             for entry in chasers_of_seed(out, robot, seed, variants):
                 path = evaluations / f"{entry.label}_seed{seed}.json"
                 result = json.loads(path.read_text())
-                if result.get("pooled_seeds") == sorted(heldout):
+                pooled_due = result.get("pooled_seeds") != sorted(heldout)
+                scripted_due = result.get("scripted_families") != list(SCRIPTED_UNSEEN)
+                if not (pooled_due or scripted_due):
                     continue
-                print(f"== pooled unseen test of {entry.label} of seed {seed}", flush=True)
                 executor = executor or make_executor("pool", workers=workers)
-                result = record_pooled(result, evaluate_pooled(entry, robot, heldout, episodes, executor), heldout)
-                atomic_write_bytes(path, json.dumps(result, indent=1).encode())
-        for seed in seeds:
-            for entry in chasers_of_seed(out, robot, seed, variants):
-                path = evaluations / f"{entry.label}_seed{seed}.json"
-                result = json.loads(path.read_text())
-                if result.get("scripted_families") == list(SCRIPTED_UNSEEN):
-                    continue
-                print(f"== scripted unseen test of {entry.label} of seed {seed}", flush=True)
-                executor = executor or make_executor("pool", workers=workers)
-                result = record_scripted(result, evaluate_scripted(entry, robot, episodes, executor))
+                if pooled_due:
+                    print(f"== pooled unseen test of {entry.label} of seed {seed}", flush=True)
+                    result = record_pooled(result, evaluate_pooled(entry, robot, heldout, episodes, executor), heldout)
+                if scripted_due:
+                    print(f"== scripted unseen test of {entry.label} of seed {seed}", flush=True)
+                    result = record_scripted(result, evaluate_scripted(entry, robot, episodes, executor))
                 atomic_write_bytes(path, json.dumps(result, indent=1).encode())
     finally:
         if executor is not None:

@@ -189,7 +189,7 @@ def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_pa
     tiny = ["chase_iterations=1,2,2", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
             "chase_rollouts=2", "max_steps=50", "eval_episodes=1", "executor=serial"]  # fmt: skip
     br = BestResponseConfig(escapees=1, popsize=4, iterations=1, test_episodes=2, hidden=(8,))
-    with pytest.raises(ValueError, match=r"variants: expected some of \['pfsp'\], got \['league'\]"):
+    with pytest.raises(ValueError, match=r"variants: expected some of \['escape_mode', 'pfsp'\], got \['league'\]"):
         study.run_study(out, seeds=[0], overrides=tiny, variants=["league"])
     study.run_study(out, seeds=[0], overrides=tiny, episodes=1, best_response=br, workers=1, variants=["pfsp"])
     folder = study.variant_folder(out, "pfsp", 0)
