@@ -317,13 +317,13 @@ def test_a_plugin_reusing_a_builtin_name_does_not_break_import(tmp_path):
     dist = tmp_path / "badplugin-1.0.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: badplugin\nVersion: 1.0\n")
-    (dist / "entry_points.txt").write_text("[chase_escape.escapees]\nflee = badplugin:Cls\nsidestep = badplugin:Cls\n")
+    (dist / "entry_points.txt").write_text("[chase_escape.escapees]\nflee = badplugin:Cls\ndodge = badplugin:Cls\n")
     (tmp_path / "badplugin.py").write_text("class Cls:\n    def reset(self, rng): pass\n"
                                            "    def act(self, o, i): return 0.5, 0.0\n")  # fmt: skip
     script = ("import warnings; warnings.simplefilter('always')\n"
               "import chase_escape\nfrom chase_escape.policies.escapees import FleeEscapee, make_escapee\n"
               "assert isinstance(make_escapee('flee'), FleeEscapee)\n"
-              "print(type(make_escapee('sidestep')).__name__)")  # fmt: skip
+              "print(type(make_escapee('dodge')).__name__)")  # fmt: skip
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(tmp_path)})  # fmt: skip
     assert proc.returncode == 0, proc.stderr
