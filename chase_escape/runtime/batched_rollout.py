@@ -1,14 +1,16 @@
-"""Whole episodes of the batched kinematic game, with every episode's own policies.
+"""Episodes of the batched kinematic game, with every episode's own policies.
 
-:func:`rollout_batch` is :func:`chase_escape.runtime.rollouts.rollout` for N (chaser, escapee, seed) at once
-over one :class:`chase_escape.envs.batched.BatchedGame`: ``MLPPolicy`` chasers and learned escapees are
+:func:`play_batch` is :func:`chase_escape.runtime.rollouts.play` for N (chaser, escapee, seed) at
+once over one :class:`chase_escape.envs.batched.BatchedGame`, a :class:`BatchTransition` per step
+(what the actor-critics store); :func:`rollout_batch` is :func:`chase_escape.runtime.rollouts.rollout`
+for N, ``play_batch`` summed into episodes. ``MLPPolicy`` chasers and learned escapees are
 evaluated as one batched forward (a weight set per distinct policy, stacked and broadcast over
 the rows that play it; numpy's batched matrix product gives each row the single policy's bits,
-whatever else shares the batch), the scripted ``pursuit`` chaser and still escapees as array
-expressions, and any other policy (a
-user's callable, ``flee``, ``random``...) is called episode by episode with the single env's
-arguments. The executors call it for every chunk of tasks on a kinematic chaser
-(:attr:`chase_escape.runtime.executors.EpisodeTask.batched`).
+whatever else shares the batch), the scripted ``pursuit`` chaser and the ``flee`` and still
+escapees as array expressions, a learner's :class:`Batched` policy as one call for all rows, and
+any other policy (a user's callable, ``random``...) is called episode by episode with the single
+env's arguments. The executors call ``rollout_batch`` for every chunk of tasks on a kinematic
+chaser (:attr:`chase_escape.runtime.executors.EpisodeTask.batched`).
 """
 
 from __future__ import annotations
