@@ -94,8 +94,9 @@ def test_learns_to_catch_on_the_unicycle(tmp_path, algo):
     tr.close()
 
 
-def test_resume_continues_exactly(tmp_path):
-    kw = {"episodes": 4, "learning_starts": 300, "max_steps": 100}
+@pytest.mark.parametrize("num_envs", [0, 2])
+def test_resume_continues_exactly(tmp_path, num_envs):
+    kw = {"episodes": 4 * max(1, num_envs), "learning_starts": 300, "max_steps": 100, "num_envs": num_envs}
     whole = MATD3Trainer("matd3", config_for("matd3", **{**FAST, **kw}), tmp_path / "whole")
     whole.train()
     part = MATD3Trainer("matd3", config_for("matd3", **{**FAST, **kw}), tmp_path / "part")
