@@ -22,7 +22,7 @@ import torch
 
 from chase_escape.core.keywords import MODES
 from chase_escape.core.records import AGENTS, CHASER, ESCAPEE
-from chase_escape.envs.batched import BatchedGame
+from chase_escape.envs.batched import BatchedGame, is_batchable
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies.actors import FunctionPolicy
 from chase_escape.policies.escapees import make_escapee
@@ -101,7 +101,7 @@ class MATD3Config(EnvConfig):
         )  # fmt: skip
         if self.mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {self.mode!r}")
-        if self.num_envs and self.chaser not in ("unicycle", "agile"):
+        if self.num_envs and not is_batchable(self.env_kwargs()):
             raise ValueError(f"num_envs={self.num_envs}: the batched game has the kinematic chasers ('unicycle', "
                              f"'agile'), got chaser={self.chaser!r}; use num_envs=0")  # fmt: skip
         if not (self.total_steps or self.episodes or self.max_seconds):
@@ -288,24 +288,10 @@ class MATD3Trainer:
             n += 1
             catches += t.infos[CHASER]["caught"]
             s.steps += 1
-            if s.steps >= cfg.learning_starts and s.buffer.size >= cfg.batch_size:
-                debt += cfg.updates_per_step
-                while debt >= 1.0:
-                    stats = s.learner.update(s.buffer.sample(cfg.batch_size, s.rng))
-                    debt -= 1.0
+            debt, stats = self._learn(1, debt, stats)
             if cfg.total_steps and s.steps >= cfg.total_steps:
                 break  # the budget is in env steps: it ends inside an episode as readily as between two
-        s.episode += 1
-        last = not cfg.budget_left(s.steps, s.episode, s.seconds)
-        evaluation = self.evaluate(cfg.eval_episodes) if s.episode % cfg.eval_every == 0 or last else {}
-        dt = time.perf_counter() - t0  # evaluations count: wall-clock budgets compare with CMA-ES's
-        s.seconds += dt
-        row = {"episode": s.episode, "steps": n, "total_steps": s.steps, "seconds": dt, "total_seconds": s.seconds,
-               "charts/episodic_return_chaser": ret[CHASER], "charts/episodic_return_escapee": ret[ESCAPEE],
-               "charts/catches": catches, "updates": s.learner.updates, "charts/SPS": n / dt, **stats}  # fmt: skip
-        row.update(evaluation)
-        s.log.append(row)
-        return row
+        return self._log_row(t0, 1, n, (ret[CHASER], ret[ESCAPEE]), catches, stats)
 
     def _round(self) -> dict[str, Any]:
         """``num_envs`` episodes side by side in the batched game through ``play_batch`` (one actor
@@ -331,25 +317,39 @@ class MATD3Trainer:
             n += k
             catches += int((self.game.caught & t.active).sum())
             s.steps += k
-            if s.steps >= cfg.learning_starts and s.buffer.size >= cfg.batch_size:
-                debt += cfg.updates_per_step * k
-                while debt >= 1.0:
-                    stats = s.learner.update(s.buffer.sample(cfg.batch_size, s.rng))
-                    debt -= 1.0
+            debt, stats = self._learn(k, debt, stats)
             if cfg.total_steps and s.steps >= cfg.total_steps:
                 break
+        returns = (float(ret[CHASER].mean()), float(ret[ESCAPEE].mean()))
+        return self._log_row(t0, cfg.num_envs, n, returns, catches / cfg.num_envs, stats)
+
+    def _learn(self, stored: int, debt: float, stats: dict[str, float]) -> tuple[float, dict[str, float]]:
+        """Once learning has started, run the gradient updates that ``stored`` new transitions owe
+        (``updates_per_step`` each, fractions carried in ``debt``): ``(debt, the last update's stats)``."""
+        s, cfg = self.state, self.cfg
+        if s.steps >= cfg.learning_starts and s.buffer.size >= cfg.batch_size:
+            debt += cfg.updates_per_step * stored
+            while debt >= 1.0:
+                stats = s.learner.update(s.buffer.sample(cfg.batch_size, s.rng))
+                debt -= 1.0
+        return debt, stats
+
+    def _log_row(self, t0: float, episodes: int, steps: int, returns: tuple[float, float], catches: float,
+                 stats: dict[str, float]) -> dict[str, Any]:  # fmt: skip
+        """Count ``episodes`` more, evaluate where that crosses a multiple of ``eval_every`` or spends
+        the budget, and log the row of these episodes (mean returns and catches per episode)."""
+        s, cfg = self.state, self.cfg
         before = s.episode
-        s.episode += cfg.num_envs
+        s.episode += episodes
         last = not cfg.budget_left(s.steps, s.episode, s.seconds)
         due = s.episode // cfg.eval_every > before // cfg.eval_every
         evaluation = self.evaluate(cfg.eval_episodes) if due or last else {}
-        dt = time.perf_counter() - t0
+        dt = time.perf_counter() - t0  # evaluations count: wall-clock budgets compare with CMA-ES's
         s.seconds += dt
-        row = {"episode": s.episode, "steps": n, "total_steps": s.steps, "seconds": dt, "total_seconds": s.seconds,
-               "charts/episodic_return_chaser": float(ret[CHASER].mean()),
-               "charts/episodic_return_escapee": float(ret[ESCAPEE].mean()),
-               "charts/catches": catches / cfg.num_envs, "updates": s.learner.updates, "charts/SPS": n / dt,
-               **stats}  # fmt: skip
+        row = {"episode": s.episode, "steps": steps, "total_steps": s.steps, "seconds": dt,
+               "total_seconds": s.seconds, "charts/episodic_return_chaser": returns[0],
+               "charts/episodic_return_escapee": returns[1], "charts/catches": catches, "updates": s.learner.updates,
+               "charts/SPS": steps / dt, **stats}  # fmt: skip
         row.update(evaluation)
         s.log.append(row)
         return row

@@ -243,6 +243,13 @@ class BatchedGame:
                                                                     self.cyaw, np)  # fmt: skip
         return {CHASER: chaser, ESCAPEE: escapee}
 
+    def ended(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(terminated, truncated)`` per episode, from ``end_reason``: a time limit truncates, any
+        other reason terminates; an ended episode keeps its flag until its row restarts."""
+        truncated = np.array([r == rules.TIME_LIMIT for r in self.end_reason])
+        terminated = np.array([r is not None and r != rules.TIME_LIMIT for r in self.end_reason])
+        return terminated, truncated
+
     def state(self) -> np.ndarray:
         """``(N, state_dim)`` float32, row ``i`` the single env's ``state()`` of episode ``i``: chaser
         ``x, y, yaw, v, omega`` (and ``fallen`` for the agile chaser), escapee ``x, y, yaw`` and
@@ -377,9 +384,7 @@ class BatchedParallelEnv:
         a_c = _check_batch_actions(CHASER, actions[CHASER], active, self.num_envs, 2)
         a_e = _check_batch_actions(ESCAPEE, actions[ESCAPEE], active, self.num_envs, 2)
         rewards = self.game.step(a_c, a_e)
-        ended = self.game.end_reason
-        self._truncated = np.array([r == "time limit" for r in ended])
-        self._terminated = np.array([r is not None and r != "time limit" for r in ended])
+        self._terminated, self._truncated = self.game.ended()
         if not self.game.active.any():
             self.agents = []
         both = lambda x: {CHASER: x.copy(), ESCAPEE: x.copy()}  # noqa: E731

@@ -22,7 +22,6 @@ from typing import Any, cast
 import numpy as np
 
 from chase_escape.core.records import CHASER, ESCAPEE, BatchTransition, Episode
-from chase_escape.core.rules import TIME_LIMIT
 from chase_escape.envs.batched import BatchedGame, _check_batch_actions
 from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
 from chase_escape.policies.mlp import mlp_forward
@@ -288,9 +287,8 @@ def play_batch(
         for i in last_info:
             if active[i]:
                 last_info[i] = game.info(i) | {"reward_distance": float(rewards[ESCAPEE][i])}
-        reasons = game.end_reason
-        truncated = np.array([r == TIME_LIMIT for r in reasons]) & active
-        terminated = np.array([r is not None and r != TIME_LIMIT for r in reasons]) & active
+        terminated, truncated = game.ended()
+        terminated, truncated = terminated & active, truncated & active
         next_state = game.state() if with_state else None
         yield BatchTransition({CHASER: obs[CHASER], ESCAPEE: obs[ESCAPEE]}, {CHASER: a_c, ESCAPEE: a_e}, rewards,
                               next_obs, terminated, truncated, active, state, next_state, sym)  # fmt: skip
