@@ -177,3 +177,9 @@ def test_weave_switches_its_offset_every_period():
     behind = np.array([-2.0, 0.0, 0.0], np.float32)  # straight away is straight ahead
     turns = [weave.act(behind, {})[1] for _ in range(7)]
     assert turns == pytest.approx([0.25, 0.25, 0.25, -0.25, -0.25, -0.25, 0.25])
+
+
+def test_flee_on_a_batch_is_its_act_bit_for_bit():
+    flee = make_escapee("flee")
+    obs = np.random.default_rng(0).normal(0.0, 3.0, (500, 3)).astype(np.float32)
+    assert np.array_equal(flee.act_batch(obs), np.array([flee.act(o, {}) for o in obs]))

@@ -189,3 +189,16 @@ def test_batched_rounds_store_every_episode_of_the_batch(tmp_path):
     act, next_act = s.buffer.data["act_chaser_0"], s.buffer.data["next_act_chaser_0"]
     assert np.array_equal(next_act[:8], act[8:16]) and np.array_equal(next_act[792:800], act[792:800])
     tr.close()
+
+
+def test_evaluations_use_the_tests_fall_rule_whatever_the_training_mode(tmp_path):
+    from chase_escape_baselines.run_folder import eval_metrics
+
+    tr = _trainer(tmp_path, chaser="agile", escapee="flee", scenario="learned", mode="escape", total_steps=10)
+    _full_speed_full_turn(tr)  # it falls in every episode
+    chaser = tr.policies()["chaser"]
+    kw = {**tr.cfg.env_kwargs(), "mode": "chase"}
+    chase = eval_metrics(evaluate(kw, chaser, "flee", episodes=3, seed=1_000_000).summary)
+    lying = eval_metrics(evaluate({**kw, "mode": "escape"}, chaser, "flee", episodes=3, seed=1_000_000).summary)
+    assert tr.evaluate(3) == chase != lying  # lying there for the rest of an episode costs progress
+    tr.close()

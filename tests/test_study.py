@@ -191,7 +191,12 @@ def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_pa
     br = BestResponseConfig(escapees=1, popsize=4, iterations=1, test_episodes=2, hidden=(8,))
     with pytest.raises(ValueError, match=r"variants: expected some of \['escape_mode', 'pfsp'\], got \['league'\]"):
         study.run_study(out, seeds=[0], overrides=tiny, variants=["league"])
-    study.run_study(out, seeds=[0], overrides=tiny, episodes=1, best_response=br, workers=1, variants=["pfsp"])
+    run = {"overrides": tiny, "episodes": 1, "best_response": br, "workers": 1, "variants": ["pfsp"]}
+    study.run_study(out, seeds=[0], **run, variant_seeds=[1])  # the variant trains on seed 1 only: not here
+    assert (
+        not study.variant_folder(out, "pfsp", 0).exists() and (out / "evaluations" / "pi_adversary_seed0.json").exists()
+    )
+    study.run_study(out, seeds=[0], **run)
     folder = study.variant_folder(out, "pfsp", 0)
     record = json.loads((folder / "reproduce.json").read_text())
     assert "ensemble_sampling=pfsp" in record["overrides"] and record["runs"]["adversary"]["finished"]
