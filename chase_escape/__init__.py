@@ -79,6 +79,7 @@ _LAZY = {
         ),
         "single_agent.wrappers": (
             "ChaserEnv",
+            "ChaserParallelEnv",
             "EscapeeEnv",
         ),
         "single_agent.vector": ("ChaserVectorEnv",),
@@ -131,6 +132,7 @@ __all__ = [
     "ChaseEscapeEnv",
     "BatchedParallelEnv",
     "ChaserEnv",
+    "ChaserParallelEnv",
     "ChaserVectorEnv",
     "Circular",
     "AgileConfig",

@@ -4,6 +4,8 @@
 escapees one is drawn per episode (an ensemble, as in Algorithm 1's LearnToChase).
 ``EscapeeEnv(chaser=...)``: the escapee alone against a fixed chaser policy, in ``escape`` mode,
 optionally with ``d_min`` drawn per episode (as in LearnToEscape: ``(0.5, 1.0]``).
+``ChaserParallelEnv(escapee=...)``: ``ChaserEnv`` as a PettingZoo ``ParallelEnv`` whose one agent is
+the chaser, for MARL libraries that take PettingZoo envs only (BenchMARL, TorchRL's wrapper).
 The reward is the agent's env reward (for the chaser: Eq. 1 without the symmetry term, which needs
 the learner's own policy; see :mod:`chase_escape.runtime.rollouts`).
 """
@@ -15,6 +17,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from pettingzoo import ParallelEnv
 
 from chase_escape.core.records import CHASER, ESCAPEE
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
@@ -130,4 +133,56 @@ class EscapeeEnv(gym.Env):
         self.game.close()
 
 
-__all__ = ["ChaserEnv", "EscapeeEnv"]
+class ChaserParallelEnv(ParallelEnv):
+    """The chaser as the one agent (``chaser_0``) of a PettingZoo ``ParallelEnv``; the escapee is
+    played by a policy, exactly as in :class:`ChaserEnv` (same keywords, same episodes for the same
+    seed). ``state()`` is the game's global state, for centralised critics. The infos are the
+    env's own (numbers only, as TorchRL's wrapper needs): the escapee's name is not among them."""
+
+    metadata = ChaseEscapeEnv.metadata
+
+    def __init__(self, escapee: Any | Sequence[Any] = "static", **kwargs: Any) -> None:
+        self.view = ChaserEnv(escapee=escapee, **kwargs)
+        self.game = self.view.game
+        self.possible_agents = [CHASER]
+        self.agents: list[str] = []
+        self.state_space = self.game.state_space
+        self.render_mode = self.view.render_mode
+        self.metadata = self.game.metadata
+
+    def observation_space(self, agent: str) -> gym.spaces.Box:
+        return self.view.observation_space if agent == CHASER else self._unknown(agent)
+
+    def action_space(self, agent: str) -> gym.spaces.Box:
+        return self.view.action_space if agent == CHASER else self._unknown(agent)
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, _ = self.view.reset(seed=seed, options=options)
+        self.agents = [CHASER]
+        return {CHASER: obs}, {CHASER: self.view._info[CHASER]}
+
+    def step(self, actions: dict[str, Any]):
+        if not isinstance(actions, dict) or set(actions) != {CHASER}:
+            got = sorted(actions) if isinstance(actions, dict) else type(actions).__name__
+            raise KeyError(f"step(): expected a dict with the one agent {CHASER!r}, got {got}")
+        obs, reward, terminated, truncated, _ = self.view.step(actions[CHASER])
+        if terminated or truncated:
+            self.agents = []
+        info = self.view._info[CHASER]
+        return {CHASER: obs}, {CHASER: reward}, {CHASER: terminated}, {CHASER: truncated}, {CHASER: info}
+
+    def state(self) -> np.ndarray:
+        return self.game.state()
+
+    def render(self):
+        return self.game.render()
+
+    def close(self) -> None:
+        self.view.close()
+
+    @staticmethod
+    def _unknown(agent: str) -> Any:
+        raise KeyError(f"ChaserParallelEnv: the one agent is {CHASER!r}, got {agent!r}")
+
+
+__all__ = ["ChaserEnv", "ChaserParallelEnv", "EscapeeEnv"]
