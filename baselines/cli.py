@@ -81,8 +81,6 @@ def _baselines():
 
 def _train(args: argparse.Namespace) -> int:
     bl = _baselines()
-    for module in args.imports:
-        importlib.import_module(module)
     cfg = bl.algorithms.default_config(args.algo, args.preset)
     if args.list_fields:
         print(cfg.help_text())
@@ -129,27 +127,20 @@ def _eval(args: argparse.Namespace) -> int:
     from chase_escape.runtime.evaluation import evaluate
     from chase_escape.runtime.executors import make_executor
 
-    for module in args.imports:
-        importlib.import_module(module)
     if args.run:
-        results = _baselines().report.evaluate_run(args.run, args.episodes, seed=args.seed)
+        report = _baselines().report
+        results = report.evaluate_run(args.run, args.episodes, seed=args.seed)
         for name, summary in results.items():
             print(f"-- {name}\n{format_summary(summary)}")
+        print(f"(chaser: {report.run_chaser(args.run)})")
         if args.json:
             Path(args.json).write_text(json.dumps(results, indent=1))
         return 0
-    policy, chaser = args.chaser_policy, args.chaser
-    action_repeat = args.action_repeat
-    if policy not in list_chasers():
-        from chase_escape.policies.gaits import load_policy
-        from chase_escape.robots import policy_chaser
-
-        loaded = load_policy(policy, role="chaser")
-        action_repeat = action_repeat or int(loaded.metadata.get("action_repeat", 1))
-        chaser = policy_chaser(args.chaser, loaded.metadata)  # the robot it was trained on (its action_scale)
-        policy = f"mlp:{policy}"
-    env_kwargs = {"chaser": chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps,
-                  "action_repeat": action_repeat or 1}  # fmt: skip
+    policy = args.chaser_policy if args.chaser_policy in list_chasers() else f"mlp:{args.chaser_policy}"
+    # a saved policy's robot and action_repeat fill what is not given here: evaluate() reads them
+    env_kwargs = {"chaser": args.chaser, "scenario": args.scenario, "mode": args.mode, "max_steps": args.max_steps}
+    if args.action_repeat:
+        env_kwargs["action_repeat"] = args.action_repeat
     executor = make_executor(args.executor, workers=args.workers)
     try:
         result = evaluate(env_kwargs, policy, args.escapee or ["static"], args.episodes, args.seed, executor)
@@ -166,8 +157,6 @@ def _paper_table(args: argparse.Namespace) -> int:
     tables = _baselines_module("paper_tables")
     from chase_escape.runtime.executors import make_executor
 
-    for module in args.imports:
-        importlib.import_module(module)
     chasers = [tables.chaser_entry(item) for item in args.policy]
     if not chasers:
         raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
@@ -242,15 +231,11 @@ def _baselines_module(name: str):
 
 
 def _escapees(args: argparse.Namespace) -> int:
-    for module in args.imports:
-        importlib.import_module(module)
     print("\n".join(list_escapees() + ["mlp:<path>"]))
     return 0
 
 
 def _chasers(args: argparse.Namespace) -> int:
-    for module in args.imports:
-        importlib.import_module(module)
     print("\n".join(list_chasers() + ["mlp:<path>"]))
     return 0
 
@@ -423,6 +408,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def import_modules(modules: list[str]) -> None:
+    """Import each ``--import`` module, the working directory first on ``sys.path`` (as for
+    ``python -m``: a console script's path holds only its own folder), so that a module of the
+    project one runs from is found; pool workers inherit the path."""
+    if modules and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            raise ValueError(f"--import {module}: no module named {exc.name!r} on the path (the working directory "
+                             f"{os.getcwd()} and the installed packages)") from None  # fmt: skip
+
+
 def _resume_command() -> str:
     argv = [a for a in sys.argv[1:] if a != "--resume"]
     return " ".join(["chase-escape", *argv, "--resume"])
@@ -439,6 +438,7 @@ def main(argv: list[str] | None = None) -> int:
     previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
+        import_modules(getattr(args, "imports", []))
         return args.func(args)
     except KeyboardInterrupt:
         if args.command == "train":

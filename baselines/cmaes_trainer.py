@@ -248,6 +248,9 @@ class CMAESTrainer:
                 self._finish_stage(stage)
                 self._checkpoint()
             return True
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the chaser of the stop is evaluable (eval --run)
+            self.save_current_chaser()
+            raise
         finally:
             self.folder.rewrite_metrics(self.state.log)
             self.folder.write_csv(self.state.log)

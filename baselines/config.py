@@ -22,7 +22,8 @@ if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
 
-def _f(default: Any, help: str) -> Any:
+def option(default: Any, help: str) -> Any:
+    """A config field with its default and the help text that `--set` and `--help` show."""
     return field(default=default, metadata={"help": help})
 
 
@@ -87,21 +88,21 @@ ENV_HELP = {
 class EnvConfig(ConfigMixin):
     """The env keywords every trainer config shares (:class:`chase_escape.ChaseEscapeEnv`'s)."""
 
-    chaser: str = _f("laikago", ENV_HELP["chaser"])
-    max_steps: int = _f(2000, ENV_HELP["max_steps"])
-    d_min: float = _f(0.5, "catch distance (m) when training the chaser")
-    catch_bonus: float = _f(1.0, "w1 of Eq. 1")
-    pose_weight: float = _f(0.0005, "w2 of Eq. 1")
-    fall_penalty: float = _f(0.0, "subtracted from the chaser's return at its first fall (not in the paper: 0)")
-    fall_time_penalty: float = _f(
+    chaser: str = option("laikago", ENV_HELP["chaser"])
+    max_steps: int = option(2000, ENV_HELP["max_steps"])
+    d_min: float = option(0.5, "catch distance (m) when training the chaser")
+    catch_bonus: float = option(1.0, "w1 of Eq. 1")
+    pose_weight: float = option(0.0005, "w2 of Eq. 1")
+    fall_penalty: float = option(0.0, "subtracted from the chaser's return at its first fall (not in the paper: 0)")
+    fall_time_penalty: float = option(
         0.0, "also subtracted at that fall, per second of episode it cuts short (chase mode; not in the paper: 0)"
     )
-    action_repeat: int = _f(1, ENV_HELP["action_repeat"])
-    action_scale: float = _f(
+    action_repeat: int = option(1, ENV_HELP["action_repeat"])
+    action_scale: float = option(
         0.5, "the Laikago's desired-angle offset per action unit (rad): q_des = q_ref + action_scale a"
     )
-    solver_iterations: int = _f(50, "PyBullet solver iterations (PyBullet's default 50)")
-    progress_discount: str = _f(
+    solver_iterations: int = option(50, "PyBullet solver iterations (PyBullet's default 50)")
+    progress_discount: str = option(
         "paper",
         "Eq. 1's heading discount e^-|theta|: paper (on every distance change) or gains (on gains only, "
         "a loss counted in full; not in the paper)",
@@ -141,67 +142,67 @@ class EnvConfig(ConfigMixin):
 
 @dataclass(frozen=True)
 class CMAESConfig(EnvConfig):
-    seed: int = _f(0, "seeds CMA-ES sampling, rollout seeds, adversary sampling and splits")
-    generations: int = _f(3, "N: generations of Algorithm 1")
-    chase_iterations: tuple[int, ...] = _f((1000, 1000, 2000), "N_p per generation (CMA iterations)")
-    escape_iterations: int = _f(200, "N_a: CMA iterations per escapee per generation")
-    escapees_per_generation: int = _f(8, "K: escapees trained per generation")
-    heldout_per_generation: int = _f(4, "of those, held out for the unseen-adversary test")
-    chaser_popsize: int = _f(256, "CMA-ES population of the chaser")
-    escapee_popsize: int = _f(256, "CMA-ES population of each escapee")
-    sigma0: float = _f(0.1, "CMA-ES initial step size")
-    warm_sigma0: float = _f(
+    seed: int = option(0, "seeds CMA-ES sampling, rollout seeds, adversary sampling and splits")
+    generations: int = option(3, "N: generations of Algorithm 1")
+    chase_iterations: tuple[int, ...] = option((1000, 1000, 2000), "N_p per generation (CMA iterations)")
+    escape_iterations: int = option(200, "N_a: CMA iterations per escapee per generation")
+    escapees_per_generation: int = option(8, "K: escapees trained per generation")
+    heldout_per_generation: int = option(4, "of those, held out for the unseen-adversary test")
+    chaser_popsize: int = option(256, "CMA-ES population of the chaser")
+    escapee_popsize: int = option(256, "CMA-ES population of each escapee")
+    sigma0: float = option(0.1, "CMA-ES initial step size")
+    warm_sigma0: float = option(
         0.0,
         "CMA-ES initial step size of the chase stages warm-started from a previous "
         "generation's chaser (0: sigma0, the paper's restart)",
     )
-    diagonal: bool = _f(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
-    chase_rollouts: int = _f(8, "rollouts per chaser candidate, each against a sampled adversary")
-    ensemble_sampling: str = _f(
+    diagonal: bool = option(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
+    chase_rollouts: int = option(8, "rollouts per chaser candidate, each against a sampled adversary")
+    ensemble_sampling: str = option(
         "uniform",
         "how Algorithm 1's chase stages sample adversaries from the ensemble: uniform (the paper's) or "
         "pfsp (prioritised fictitious self-play: weight (1 - c)^2 with c the chaser's latest catch rate "
         "against the adversary, floored; not in the paper)",
     )
-    chase_mode: str = _f(
+    chase_mode: str = option(
         "chase",
         "the chase stages' training rollouts: chase (a fall ends the episode, the paper's and the tests' "
         "rule) or escape (a fallen chaser stays down until the time limit); evaluations always use chase",
     )
-    escape_rollouts: int = _f(1, "rollouts per escapee candidate")
-    escape_d_min_range: tuple[float, float] = _f((0.5, 1.0), "each escapee's d_min is drawn from (low, high]")
-    escapee_forward: bool = _f(
+    escape_rollouts: int = option(1, "rollouts per escapee candidate")
+    escape_d_min_range: tuple[float, float] = option((0.5, 1.0), "each escapee's d_min is drawn from (low, high]")
+    escapee_forward: bool = option(
         False,
         "learned escapees command forward speeds only, v in [0, 2] m/s (the paper's 'desired forward "
         "speed'; MLP output tanh_forward); False: v in [-2, 2], reversing allowed",
     )
-    symmetry_weight: float = _f(0.0005, "w3 of Eq. 1 (applied by the rollout API)")
-    hidden: tuple[int, ...] = _f((64, 64), "hidden layer widths of every policy")
-    extra_escapees: tuple[str, ...] = _f((), "registered escapee names added to the initial ensemble beside pi_a^0")
-    eval_every: int = _f(10, "evaluate the chaser's CMA mean every this many iterations")
-    eval_episodes: int = _f(20, "episodes per evaluation of the CMA mean")
-    executor: str = _f("pool", " or ".join((", ".join(EXECUTORS[:-1]), EXECUTORS[-1])))
-    workers: int = _f(2, "pool / Ray workers")
-    batched: bool = _f(
+    symmetry_weight: float = option(0.0005, "w3 of Eq. 1 (applied by the rollout API)")
+    hidden: tuple[int, ...] = option((64, 64), "hidden layer widths of every policy")
+    extra_escapees: tuple[str, ...] = option((), "registered escapee names added to the initial ensemble beside pi_a^0")
+    eval_every: int = option(10, "evaluate the chaser's CMA mean every this many iterations")
+    eval_episodes: int = option(20, "episodes per evaluation of the CMA mean")
+    executor: str = option("pool", " or ".join((", ".join(EXECUTORS[:-1]), EXECUTORS[-1])))
+    workers: int = option(2, "pool / Ray workers")
+    batched: bool = option(
         True,
         "kinematic chasers: step each worker's episodes as one array batch "
         "(chase_escape.envs.batched; returns equal to ~1e-12, outcomes exactly)",
     )
     # Learning-speed levers (docs/training.md); the defaults are the paper's protocol.
-    policy: str = _f(
+    policy: str = option(
         "mlp",
         "chaser policy: mlp (the paper's), gait (an MLP modulating a joint-space trot "
         "generator, PMTG) or foot-gait (modulating a foot-space trot that steers)",
     )
-    obs_norm: bool = _f(False, "normalise the chaser's observations by their running mean / std (ARS)")
-    mirrored: bool = _f(False, "mirrored (antithetic) sampling: candidates in pairs mean +- sigma z")
-    mean_lr: float = _f(1.0, "CMA-ES learning rate of the mean (pycma CMA_cmean)")
-    curriculum_iterations: int = _f(
+    obs_norm: bool = option(False, "normalise the chaser's observations by their running mean / std (ARS)")
+    mirrored: bool = option(False, "mirrored (antithetic) sampling: candidates in pairs mean +- sigma z")
+    mean_lr: float = option(1.0, "CMA-ES learning rate of the mean (pycma CMA_cmean)")
+    curriculum_iterations: int = option(
         0,
         "episode-length curriculum: the training episodes grow linearly from curriculum_start_steps to "
         "max_steps over the run's first this many chase iterations (0: none, the paper's)",
     )
-    curriculum_start_steps: int = _f(0, "with curriculum_iterations: the first chase iteration's episode length")
+    curriculum_start_steps: int = option(0, "with curriculum_iterations: the first chase iteration's episode length")
 
     def env_kwargs(self, scenario: str, mode: str) -> dict[str, Any]:
         """Keywords of the env every rollout of this run uses (``max_steps`` counts policy steps)."""

@@ -32,7 +32,7 @@ from chase_escape.runtime.rollouts import play
 
 from .base import RunError
 from .checkpoint_format import CHECKPOINT
-from .config import ENV_HELP, EnvConfig, _f
+from .config import ENV_HELP, EnvConfig, option
 from .matd3_learner import MATD3, AgentNets, NoisyActor, actor_to_policy, linear_layers
 from .replay_buffer import ReplayBuffer
 from .run_folder import RunFolder, eval_metrics
@@ -45,43 +45,43 @@ __all__ = ["MATD3", "AgentNets", "MATD3Config", "MATD3State", "MATD3Trainer", "N
 
 @dataclass(frozen=True)
 class MATD3Config(EnvConfig):
-    chaser: str = _f("unicycle", ENV_HELP["chaser"])
-    max_steps: int = _f(200, "episode length in env steps (200 x 10 x 0.002 s = the paper's 4 s)")
-    action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
-    scenario: str = _f("learned", "env scenario (learned: the escapee acts)")
-    mode: str = _f(
+    chaser: str = option("unicycle", ENV_HELP["chaser"])
+    max_steps: int = option(200, "episode length in env steps (200 x 10 x 0.002 s = the paper's 4 s)")
+    action_repeat: int = option(10, "simulation steps per env step (10: control at 50 Hz)")
+    scenario: str = option("learned", "env scenario (learned: the escapee acts)")
+    mode: str = option(
         "chase",
         "training episodes' fall rule: chase (a fall ends the episode) or escape (a fallen "
         "chaser stays down until the time limit); evaluations always use chase, the tests' rule",
     )
-    escapee_learns: bool = _f(True, "train the escapee too (MARL); False: it plays `escapee`")
-    escapee: str = _f("static", "registered escapee played when escapee_learns is False")
-    seed: int = _f(0, "seeds torch, the noise, the buffer sampling and the episode seeds")
-    total_steps: int = _f(60_000, "training budget in env steps, which falls cannot shrink (0: no limit)")
-    episodes: int = _f(0, "also stop after this many episodes (0: no limit)")
-    max_seconds: float = _f(0.0, "also stop once training has used this much wall-clock time (0: no limit)")
-    hidden: tuple[int, ...] = _f((64, 64), "hidden widths of actors and critics")
-    actor_lr: float = _f(1e-3, "actor learning rate (Adam)")
-    critic_lr: float = _f(1e-3, "critic learning rate (Adam)")
-    gamma: float = _f(0.99, "discount per env step")
-    tau: float = _f(0.005, "Polyak coefficient of the target networks")
-    batch_size: int = _f(256, "minibatch size")
-    buffer_size: int = _f(200_000, "replay buffer capacity (transitions)")
-    learning_starts: int = _f(2000, "env steps of random actions before learning")
-    updates_per_step: float = _f(0.5, "gradient updates per env step (per transition stored)")
-    num_envs: int = _f(
+    escapee_learns: bool = option(True, "train the escapee too (MARL); False: it plays `escapee`")
+    escapee: str = option("static", "registered escapee played when escapee_learns is False")
+    seed: int = option(0, "seeds torch, the noise, the buffer sampling and the episode seeds")
+    total_steps: int = option(60_000, "training budget in env steps, which falls cannot shrink (0: no limit)")
+    episodes: int = option(0, "also stop after this many episodes (0: no limit)")
+    max_seconds: float = option(0.0, "also stop once training has used this much wall-clock time (0: no limit)")
+    hidden: tuple[int, ...] = option((64, 64), "hidden widths of actors and critics")
+    actor_lr: float = option(1e-3, "actor learning rate (Adam)")
+    critic_lr: float = option(1e-3, "critic learning rate (Adam)")
+    gamma: float = option(0.99, "discount per env step")
+    tau: float = option(0.005, "Polyak coefficient of the target networks")
+    batch_size: int = option(256, "minibatch size")
+    buffer_size: int = option(200_000, "replay buffer capacity (transitions)")
+    learning_starts: int = option(2000, "env steps of random actions before learning")
+    updates_per_step: float = option(0.5, "gradient updates per env step (per transition stored)")
+    num_envs: int = option(
         0,
         "0: one episode at a time in the single env (every chaser); N >= 1: N episodes side "
         "by side in the batched game, one actor forward for all (the kinematic chasers)",
     )
-    exploration_noise: float = _f(0.1, "std of the Gaussian noise on behaviour actions")
-    n_critics: int = _f(2, "critics per agent (MATD3 2, MADDPG 1)")
-    target_noise: float = _f(0.2, "target-policy smoothing noise std (MADDPG 0)")
-    target_noise_clip: float = _f(0.5, "clip of the smoothing noise")
-    policy_delay: int = _f(2, "critic updates per actor / target update (MADDPG 1)")
-    eval_every: int = _f(10, "evaluate the deterministic actors every this many episodes")
-    checkpoint_seconds: float = _f(30.0, "checkpoint when this long has passed since the last one (and at the end)")
-    eval_episodes: int = _f(5, "episodes per evaluation")
+    exploration_noise: float = option(0.1, "std of the Gaussian noise on behaviour actions")
+    n_critics: int = option(2, "critics per agent (MATD3 2, MADDPG 1)")
+    target_noise: float = option(0.2, "target-policy smoothing noise std (MADDPG 0)")
+    target_noise_clip: float = option(0.5, "clip of the smoothing noise")
+    policy_delay: int = option(2, "critic updates per actor / target update (MADDPG 1)")
+    eval_every: int = option(10, "evaluate the deterministic actors every this many episodes")
+    checkpoint_seconds: float = option(30.0, "checkpoint when this long has passed since the last one (and at the end)")
+    eval_episodes: int = option(5, "episodes per evaluation")
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keywords of the env this run trains and evaluates in."""

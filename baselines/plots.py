@@ -59,6 +59,17 @@ def learning_curve(log: list[dict[str, Any]], path: str | Path) -> Path:
 
 def actor_critic_curves(log: list[dict[str, Any]], path: str | Path, window: int = 10) -> Path:
     """Per-episode returns of both agents (moving average over ``window``), as paper Fig. 5 right."""
+    import matplotlib.pyplot as plt
+
+    fig = actor_critic_figure(log, window)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def actor_critic_figure(log: list[dict[str, Any]], window: int = 10) -> Any:
+    """The figure of :func:`actor_critic_curves`."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -66,17 +77,16 @@ def actor_critic_curves(log: list[dict[str, Any]], path: str | Path, window: int
 
     fig, ax = plt.subplots(figsize=(8, 4))
     x = np.array([r["total_steps"] for r in log])
-    for key, label in (("charts/episodic_return_chaser", "chaser"), ("charts/episodic_return_escapee", "escapee")):
+    agents = (("charts/episodic_return_chaser", "chaser", "tab:blue"),
+              ("charts/episodic_return_escapee", "escapee", "tab:orange"))  # fmt: skip
+    for key, label, colour in agents:  # one colour per agent: its raw line pale, its moving mean solid
         y = np.array([r[key] for r in log])
         smooth = np.convolve(y, np.ones(window) / window, mode="valid") if len(y) >= window else y
-        ax.plot(x, y, alpha=0.25)
-        ax.plot(x[len(x) - len(smooth) :], smooth, label=f"{label} (moving mean of {window})")
+        ax.plot(x, y, color=colour, alpha=0.25)
+        ax.plot(x[len(x) - len(smooth) :], smooth, color=colour, label=f"{label} (moving mean of {window})")
     ax.set_xlabel("env steps")
     ax.set_ylabel("episode return")
     ax.set_title("Simultaneous training: both agents' episode returns")
     ax.legend()
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig

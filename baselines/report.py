@@ -25,6 +25,18 @@ def run_escapees(run_dir: Path, folder: str) -> list[str]:
     return [f"mlp:{p}" for p in sorted((run_dir / folder).glob("*.npz"))]
 
 
+def run_chaser(run_dir: str | Path) -> Path:
+    """The chaser a run folder holds: ``chaser.npz``, or for a CMA-ES run stopped before its first
+    chase stage ended, ``chaser_current.npz`` (its CMA mean at the stop)."""
+    run_dir = Path(run_dir)
+    for name in ("chaser.npz", "chaser_current.npz"):
+        if (run_dir / name).exists():
+            return run_dir / name
+    raise RunError(f"{run_dir}: no chaser.npz or chaser_current.npz yet (a run writes chaser.npz when it ends, and "
+                   f"a CMA-ES run when each chase stage ends; a CMA-ES run stopped before that writes "
+                   f"chaser_current.npz)")  # fmt: skip
+
+
 def evaluate_run(run_dir: str | Path, episodes: int = 20, executor: Any = None, seed: int = 0) -> dict[str, Any]:
     """Evaluate a run's chaser, reading only its folder, for every algorithm: a CMA-ES run against its
     training ensemble and its held-out adversaries (and a hand-designed run in its own scenario), a
@@ -32,13 +44,12 @@ def evaluate_run(run_dir: str | Path, episodes: int = 20, executor: Any = None, 
     against its training escapees."""
     run_dir = Path(run_dir)
     spec, cfg = read_run(run_dir)
-    chaser = run_dir / "chaser.npz"
-    if not chaser.exists():
-        raise RunError(f"{run_dir}: no chaser.npz yet (a run writes it at its first checkpoint or stop)")
-    chaser_spec = f"mlp:{chaser}"
+    chaser_spec = f"mlp:{run_chaser(run_dir)}"
     jobs: list[tuple[str, dict[str, Any], str | list[str] | None, float]]  # (name, env, escapees, symmetry)
     if spec.family == "cmaes":
-        sets = {"ensemble": ["static", *run_escapees(run_dir, "ensemble")], "heldout": run_escapees(run_dir, "heldout")}
+        # the ensemble the run trained with: pi_a^0, the registered extra_escapees, the learned ones
+        ensemble = ["static", *cfg.extra_escapees, *run_escapees(run_dir, "ensemble")]
+        sets = {"ensemble": ensemble, "heldout": run_escapees(run_dir, "heldout")}
         jobs = [(name, cfg.env_kwargs("learned", "chase"), escapees, cfg.symmetry_weight)
                 for name, escapees in sets.items() if escapees]  # fmt: skip
         baseline = spec.name.removeprefix("cmaes-")

@@ -37,25 +37,25 @@ from chase_escape.runtime.evaluation import evaluate
 from chase_escape.single_agent.wrappers import ChaserEnv
 
 from .base import RunError
-from .config import ENV_HELP, EnvConfig, _f
+from .config import ENV_HELP, EnvConfig, option
 from .matd3 import linear_layers
 from .run_folder import RunFolder, eval_metrics
 
 
 @dataclass(frozen=True)
 class SB3Config(EnvConfig):
-    chaser: str = _f("unicycle", ENV_HELP["chaser"])
-    max_steps: int = _f(200, ENV_HELP["max_steps"])
-    action_repeat: int = _f(10, "simulation steps per env step (10: control at 50 Hz)")
-    scenario: str = _f("learned", "env scenario")
-    escapees: tuple[str, ...] = _f(("static",), "escapee names; one is drawn per episode")
-    seed: int = _f(0, "seeds SB3 and the envs")
-    total_steps: int = _f(100_000, "training budget in env steps")
-    chunk_steps: int = _f(10_000, "env steps between checkpoints and evaluations")
-    n_envs: int = _f(2, "parallel envs")
-    subprocess: bool = _f(False, "SubprocVecEnv instead of DummyVecEnv")
-    learning_rate: float = _f(3e-4, "Adam learning rate")
-    eval_episodes: int = _f(5, "episodes per evaluation")
+    chaser: str = option("unicycle", ENV_HELP["chaser"])
+    max_steps: int = option(200, ENV_HELP["max_steps"])
+    action_repeat: int = option(10, "simulation steps per env step (10: control at 50 Hz)")
+    scenario: str = option("learned", "env scenario")
+    escapees: tuple[str, ...] = option(("static",), "escapee names; one is drawn per episode")
+    seed: int = option(0, "seeds SB3 and the envs")
+    total_steps: int = option(100_000, "training budget in env steps")
+    chunk_steps: int = option(10_000, "env steps between checkpoints and evaluations")
+    n_envs: int = option(2, "parallel envs")
+    subprocess: bool = option(False, "SubprocVecEnv instead of DummyVecEnv")
+    learning_rate: float = option(3e-4, "Adam learning rate")
+    eval_episodes: int = option(5, "episodes per evaluation")
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keywords of the env (under ``ChaserEnv``) this run trains and evaluates in."""

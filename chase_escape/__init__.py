@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import importlib
+import sys
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.2.0"
@@ -89,6 +90,12 @@ _LAZY = {
 }
 #: the layers (docs/index.md), reachable as attributes: ``chase_escape.core.scenarios``
 _SUBPACKAGES = ("core", "envs", "policies", "robots", "runtime", "single_agent")
+
+
+# The Gymnasium ids (chase_escape/Chaser-v0, chase_escape/Escapee-v0) without loading Gymnasium
+# here: registered now when a script has imported it first, else when the views are imported.
+if "gymnasium" in sys.modules:
+    importlib.import_module(".single_agent.registration", __name__)
 
 
 def __getattr__(name: str) -> Any:

@@ -102,3 +102,57 @@ def test_observations_are_clipped_into_their_box_and_never_changed_inside_it():
         assert env.state_space.contains(env.state())
     game = env.game  # the clip is the identity inside the box: the adapter returns the game's values
     np.testing.assert_array_equal(obs["escapee_0"], game.observations()[1])
+
+
+def test_no_pybullet_banner_on_import_on_an_env_or_on_the_clis_help():
+    import subprocess
+    import sys
+
+    code = "import chase_escape; chase_escape.parallel_env(chaser='laikago').reset(seed=0); print('ok')"
+    made = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert (made.stdout, made.stderr) == ("ok\n", "")
+    help_ = subprocess.run([sys.executable, "-m", "chase_escape_baselines.cli", "--help"], capture_output=True,
+                           text=True, check=True)  # fmt: skip
+    assert help_.stdout.startswith("usage: chase-escape") and "pybullet" not in help_.stdout + help_.stderr
+
+
+def test_evaluate_and_the_cli_honour_a_saved_policys_robot_and_action_repeat(tmp_path):
+    import json
+
+    import numpy as np
+
+    from chase_escape import MLPPolicy, evaluate
+    from chase_escape_baselines import cli
+
+    policy = MLPPolicy.random(
+        5, 2, np.random.default_rng(0), 0.5, metadata={"robot": "agile", "role": "chaser", "action_repeat": 5}
+    )
+    policy.save(tmp_path / "chaser.npz")
+    spec = f"mlp:{tmp_path / 'chaser.npz'}"
+    ours = evaluate({"scenario": "learned", "max_steps": 40}, spec, "flee", 3, 0).summary
+    cli.main(["eval", "--chaser", "agile", "--chaser-policy", str(tmp_path / "chaser.npz"), "--escapee", "flee",
+              "--episodes", "3", "--max-steps", "40", "--executor", "serial",
+              "--json", str(tmp_path / "e.json")])  # fmt: skip
+    assert json.loads((tmp_path / "e.json").read_text())["summary"] == json.loads(json.dumps(ours))
+    at_5 = evaluate({"chaser": "agile", "scenario": "learned", "max_steps": 40, "action_repeat": 5}, spec, "flee", 3, 0)
+    at_1 = evaluate({"chaser": "agile", "scenario": "learned", "max_steps": 40, "action_repeat": 1}, spec, "flee", 3, 0)
+    assert ours == at_5.summary and ours != at_1.summary  # the policy's own rate, unless the caller sets one
+
+
+def test_cli_import_finds_a_module_of_the_working_directory(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "mypkg").mkdir()
+    (tmp_path / "mypkg" / "__init__.py").write_text("")
+    (tmp_path / "mypkg" / "escapees.py").write_text(
+        "import chase_escape\n\n@chase_escape.register_escapee('from_cwd')\n"
+        "def make(obs, info=None):\n    return [1.0, 0.0]\n"
+    )
+    cli = [sys.executable, "-c", "import sys; from chase_escape_baselines.cli import main; sys.exit(main())"]
+    listed = subprocess.run([*cli, "escapees", "--import", "mypkg.escapees"], cwd=tmp_path, capture_output=True,
+                            text=True)  # fmt: skip
+    assert listed.returncode == 0 and "from_cwd" in listed.stdout.split()
+    missing = subprocess.run([*cli, "escapees", "--import", "mypkg.nothere"], cwd=tmp_path, capture_output=True,
+                             text=True)  # fmt: skip
+    assert missing.returncode == 2 and "--import mypkg.nothere: no module named 'mypkg.nothere'" in missing.stderr

@@ -220,8 +220,9 @@ def test_action_scale_sets_the_desired_angles_and_travels_with_the_saved_policy(
     got = json.loads(report.read_text())["episodes"][0]["returns"]["chaser_0"]
     kwargs = {"scenario": "cone", "mode": "chase", "max_steps": 40, "action_repeat": 1}
     trained = evaluate({"chaser": kw["chaser"], **kwargs}, f"mlp:{path}", ["static"], 1, 0).episodes[0]
-    default = evaluate({"chaser": "laikago", **kwargs}, f"mlp:{path}", ["static"], 1, 0).episodes[0]
-    assert got == trained.returns["chaser_0"] != default.returns["chaser_0"]
+    named = evaluate({"chaser": "laikago", **kwargs}, f"mlp:{path}", ["static"], 1, 0).episodes[0]  # as the CLI
+    default = evaluate({"chaser": LaikagoConfig(), **kwargs}, f"mlp:{path}", ["static"], 1, 0).episodes[0]
+    assert got == trained.returns["chaser_0"] == named.returns["chaser_0"] != default.returns["chaser_0"]
 
     foot = make_algorithm("cmaes-zigzag", dataclasses.replace(cfg, policy="foot-gait"), tmp_path / "foot")
     try:

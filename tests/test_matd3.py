@@ -202,3 +202,16 @@ def test_evaluations_use_the_tests_fall_rule_whatever_the_training_mode(tmp_path
     lying = eval_metrics(evaluate({**kw, "mode": "escape"}, chaser, "flee", episodes=3, seed=1_000_000).summary)
     assert tr.evaluate(3) == chase != lying  # lying there for the rest of an episode costs progress
     tr.close()
+
+
+def test_learning_curve_gives_each_agents_raw_line_its_legend_colour():
+    from chase_escape_baselines.plots import actor_critic_figure
+
+    log = [{"total_steps": 10 * i, "charts/episodic_return_chaser": float(i), "charts/episodic_return_escapee": -i}
+           for i in range(30)]  # fmt: skip
+    ax = actor_critic_figure(log, window=5).axes[0]
+    raw, smooth = ax.lines[0::2], ax.lines[1::2]
+    legend = {text.get_text().split()[0]: handle.get_color() for text, handle in
+              zip(ax.get_legend().get_texts(), ax.get_legend().legend_handles)}  # fmt: skip
+    assert [line.get_color() for line in raw] == [line.get_color() for line in smooth] == list(legend.values())
+    assert len(set(legend.values())) == 2 and list(legend) == ["chaser", "escapee"]

@@ -75,6 +75,17 @@ def test_no_import_cycle_in_the_packages():
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
+def test_no_module_imports_another_modules_private_names():
+    crossings = []
+    for folder in PACKAGES:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom) and node.module != "__future__":
+                    crossings += [f"{path.relative_to(ROOT)}: {a.name}" for a in node.names
+                                  if a.name.startswith("_") and not a.name.startswith("__")]  # fmt: skip
+    assert not crossings, "private names imported across modules: " + ", ".join(crossings)
+
+
 @pytest.mark.parametrize(
     "module", ["rewards", "metrics", "scenarios", "geometry", "records", "checkpoint", "keywords", "registry"]
 )
@@ -255,3 +266,35 @@ def test_star_import_gives_every_public_name():
     import chase_escape
 
     assert set(chase_escape.__all__) <= set(namespace) and "parallel_env" in namespace
+
+
+def test_eval_run_works_on_a_cmaes_run_stopped_before_its_first_chase_stage_ended(tmp_path, capsys):
+    out = tmp_path / "stopped"
+    trainer = make_algorithm("cmaes-adversarial", default_config("cmaes-adversarial", "smoke"), out)
+    try:
+        assert trainer.train(max_iterations=1) is False
+    finally:
+        trainer.close()
+    assert not (out / "chaser.npz").exists() and (out / "chaser_current.npz").exists()
+    capsys.readouterr()
+    assert cli.main(["eval", "--run", str(out), "--episodes", "2", "--executor", "serial"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("-- ensemble") and text.rstrip().endswith(f"(chaser: {out / 'chaser_current.npz'})")
+
+
+def test_eval_run_tests_a_cmaes_run_against_the_whole_ensemble_it_trained_with(tmp_path):
+    from chase_escape import evaluate
+    from chase_escape_baselines.report import evaluate_run
+
+    out = tmp_path / "extra"
+    cfg = default_config("cmaes-adversarial", "smoke").override(["extra_escapees=flee", "executor=serial"])
+    trainer = make_algorithm("cmaes-adversarial", cfg, out)
+    try:
+        trainer.train(max_iterations=1)
+    finally:
+        trainer.close()
+    summary = evaluate_run(out, episodes=6)["ensemble"]
+    chaser = f"mlp:{out / 'chaser_current.npz'}"
+    env = cfg.env_kwargs("learned", "chase")
+    assert summary == evaluate(env, chaser, ["static", "flee"], 6, 0, symmetry_weight=cfg.symmetry_weight).summary
+    assert summary != evaluate(env, chaser, ["static"], 6, 0, symmetry_weight=cfg.symmetry_weight).summary

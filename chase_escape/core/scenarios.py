@@ -88,7 +88,7 @@ class _ZigzagPlan(_StillPlan):
         return self.vertices[self.next - 1]
 
 
-class _SinePlan:
+class SinePlan:
     def __init__(self, rng: np.random.Generator, cfg: Sine, start: Pose2D) -> None:
         self.cfg, self.start = cfg, start
         self.amplitude = rng.uniform(*cfg.amplitude)
@@ -221,7 +221,7 @@ class Sine:
     escape_distance: float | None = 3.0
 
     def begin(self, rng: np.random.Generator, chaser_start: Pose2D) -> Plan:
-        return _SinePlan(rng, self, chaser_start)
+        return SinePlan(rng, self, chaser_start)
 
 
 ScenarioConfig = Union[Cone, Zigzag, Sine]

@@ -34,7 +34,7 @@ from chase_escape.core.geometry import Pose2D, planar_offset, unicycle_advance, 
 from chase_escape.core.keywords import GAME_KEYWORDS, GameKeywords
 from chase_escape.core.records import CHASER, ESCAPEE
 from chase_escape.core.rewards import chaser_reward, escapee_reward
-from chase_escape.core.scenarios import Sine, _SinePlan, sine_advance, sine_pose
+from chase_escape.core.scenarios import Sine, SinePlan, sine_advance, sine_pose
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, KinematicConfig, chaser_config, dotbot_config
 from chase_escape.robots.agile import bounded_twist, tips_over
@@ -130,7 +130,7 @@ class BatchedGame:
             self.plans[i] = plan = self.scenario.begin(rng, start)
             self.ex[i], self.ey[i], self.eyaw[i] = plan.place(start)
             if isinstance(self.scenario, Sine):  # the scripted target's curve, as arrays
-                sine = cast(_SinePlan, plan)
+                sine = cast(SinePlan, plan)
                 self.amp[i], self.freq[i], self.u[i] = sine.amplitude, sine.frequency, sine.u
         self.d_min[rows] = self.default_d_min if d_mins is None else np.asarray(d_mins, dtype=np.float64)
         for name in ("cx", "cy", "cyaw", "v", "omega"):
@@ -293,7 +293,7 @@ class BatchedGame:
         return wrap_angle(np.arctan2(self.ey - self.cy, self.ex - self.cx) - self.cyaw)
 
     def _sine_move(self, dt: float, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``scenarios._SinePlan.move`` on arrays (every episode starts at the origin facing +x)."""
+        """``scenarios.SinePlan.move`` on arrays (every episode starts at the origin facing +x)."""
         cfg = cast(Sine, self.scenario)
         self.u = np.where(act, sine_advance(self.u, self.amp, self.freq, cfg, dt, np), self.u)
         return sine_pose(self.u, self.amp, self.freq, cfg, _ORIGIN, np)
@@ -302,7 +302,7 @@ class BatchedGame:
 _ORIGIN = Pose2D(0.0, 0.0, 0.0)  # where every batched episode starts (BatchedGame.restart)
 
 
-def _check_batch_actions(agent: str, actions: np.ndarray, active: np.ndarray, n: int, dim: int) -> np.ndarray:
+def check_batch_actions(agent: str, actions: np.ndarray, active: np.ndarray, n: int, dim: int) -> np.ndarray:
     """The env's action rule on a batch: real, shape ``(n, dim)``, finite; clipped to [-1, 1]."""
     arr = np.asarray(actions)
     if arr.dtype.kind not in "fiu":
@@ -381,8 +381,8 @@ class BatchedParallelEnv:
             raise KeyError(f"step(): expected actions for exactly {self.possible_agents}; missing {missing}, "
                            f"unknown {unknown}")  # fmt: skip
         active = self.game.active
-        a_c = _check_batch_actions(CHASER, actions[CHASER], active, self.num_envs, 2)
-        a_e = _check_batch_actions(ESCAPEE, actions[ESCAPEE], active, self.num_envs, 2)
+        a_c = check_batch_actions(CHASER, actions[CHASER], active, self.num_envs, 2)
+        a_e = check_batch_actions(ESCAPEE, actions[ESCAPEE], active, self.num_envs, 2)
         rewards = self.game.step(a_c, a_e)
         self._terminated, self._truncated = self.game.ended()
         if not self.game.active.any():

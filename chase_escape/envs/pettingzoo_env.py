@@ -266,8 +266,8 @@ class ChaseEscapeEnv(ParallelEnv):
                     f"step(): expected actions for exactly {self.agents}; missing {missing}, unknown {unknown}"
                 )
         return (
-            _check_action(CHASER, actions[CHASER], self._act_spaces[CHASER].shape),
-            _check_action(ESCAPEE, actions[ESCAPEE], (2,)),
+            check_action(CHASER, actions[CHASER], self._act_spaces[CHASER].shape),
+            check_action(ESCAPEE, actions[ESCAPEE], (2,)),
         )
 
     def _record_trails(self, out: GameStep) -> None:
@@ -286,7 +286,7 @@ def _env_from_keywords(keywords: dict[str, Any]) -> ChaseEscapeEnv:
     return ChaseEscapeEnv(**keywords)
 
 
-def _check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
+def check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """The action as a real array in [-1, 1] (clipped if it was finite but out of range).
 
     The common case, a float array of the right shape inside the box, costs two numpy calls; it is

@@ -10,9 +10,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import pybullet as p
 
 from chase_escape.core.geometry import Pose2D
+from chase_escape.robots.bullet import pybullet as p
 
 CHASER_TRAIL = (40, 90, 230)  # blue, as in the paper's Fig. 1
 ESCAPEE_TRAIL = (220, 30, 30)  # red

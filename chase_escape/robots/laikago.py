@@ -16,9 +16,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as p
 
 from chase_escape.core.geometry import Pose2D, up_z_from_quaternion, world_to_body, yaw_from_quaternion
+from chase_escape.robots.bullet import pybullet as p
 from chase_escape.robots.world import World
 
 URDF = "laikago/laikago_toes_zup.urdf"

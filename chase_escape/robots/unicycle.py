@@ -15,9 +15,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import pybullet as p
 
 from chase_escape.core.geometry import Pose2D, yaw_frame_vector
+from chase_escape.robots.bullet import pybullet as p
 from chase_escape.robots.dotbot import unicycle_step
 from chase_escape.robots.world import World
 

@@ -11,8 +11,9 @@ import os
 import re
 import sys
 
-import pybullet as p
 import pybullet_data
+
+from chase_escape.robots.bullet import pybullet as p
 
 #: PyBullet simulation step (s); the paper's 2000 steps = 4 s.
 SIM_TIMESTEP = 0.002

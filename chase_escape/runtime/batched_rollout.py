@@ -22,7 +22,7 @@ from typing import Any, cast
 import numpy as np
 
 from chase_escape.core.records import CHASER, ESCAPEE, BatchTransition, Episode
-from chase_escape.envs.batched import BatchedGame, _check_batch_actions
+from chase_escape.envs.batched import BatchedGame, check_batch_actions
 from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
 from chase_escape.policies.mlp import mlp_forward
 from chase_escape.policies.scripted import pursuit_actions
@@ -271,9 +271,9 @@ def play_batch(
         a_c = chaser_policy(obs[CHASER], active, 2)
         a_e = escapee_policy(obs[ESCAPEE], active, 2)
         if check_c:
-            a_c = _check_batch_actions(CHASER, a_c, active, n, 2)
+            a_c = check_batch_actions(CHASER, a_c, active, n, 2)
         if check_e:
-            a_e = _check_batch_actions(ESCAPEE, a_e, active, n, 2)
+            a_e = check_batch_actions(ESCAPEE, a_e, active, n, 2)
         if symmetry_weight:  # the single env's symmetry_penalty on arrays, with the robot's mirror maps
             m = robot.mirror_action(chaser_policy(robot.mirror_observation(obs[CHASER]), active, 2))
             m = np.minimum(np.maximum(m, -1.0), 1.0)
@@ -298,7 +298,7 @@ def play_batch(
 def _chaser_players(game: BatchedGame, chasers: Sequence[Any] | Batched, seeds: Sequence[int | None],
                     symmetry_weight: float, last_info: dict[int, dict[str, Any]]) -> _PolicyGroups:  # fmt: skip
     """The chasers of a batch: MLPs and ``pursuit`` batched, anything else one episode at a time."""
-    from chase_escape.envs.pettingzoo_env import _check_action
+    from chase_escape.envs.pettingzoo_env import check_action
     from chase_escape.policies.actors import Actor, PursuitChaser
 
     if isinstance(chasers, Batched):
@@ -326,7 +326,7 @@ def _chaser_players(game: BatchedGame, chasers: Sequence[Any] | Batched, seeds: 
                 actors[i].reset(None if seed is None else np.random.default_rng([int(seed), 3]))
                 last_info[i] = {}
     return _PolicyGroups(chaser_specs, {"pursuit": pursuit_actions},
-                         lambda i, o: _check_action(CHASER, actors[i].act(o, last_info[i]), (2,)))  # fmt: skip
+                         lambda i, o: check_action(CHASER, actors[i].act(o, last_info[i]), (2,)))  # fmt: skip
 
 
 def _escapee_players(game: BatchedGame, escapees: Sequence[Any] | Batched, seeds: Sequence[int | None],

@@ -47,6 +47,30 @@ class Evaluation:
         return format_summary(self.summary)
 
 
+def policy_env_kwargs(env_kwargs: dict[str, Any], chaser: Any) -> dict[str, Any]:
+    """``env_kwargs`` completed with what a saved chaser policy (``"mlp:<path>"`` or a loaded one)
+    records of the robot it was trained on: its ``action_repeat`` where ``env_kwargs`` gives none,
+    its robot where they name none, and its ``action_scale`` where they name that robot. What
+    ``env_kwargs`` sets stays; other chasers leave them as they are."""
+    if isinstance(chaser, str) and chaser.startswith("mlp:"):
+        from chase_escape.policies.gaits import load_policy
+
+        metadata = load_policy(chaser.removeprefix("mlp:"), role="chaser").metadata
+    else:
+        metadata = getattr(chaser, "metadata", None) or {}
+    if "robot" not in metadata:
+        return env_kwargs
+    from chase_escape.robots import policy_chaser
+
+    out = dict(env_kwargs)
+    if "action_repeat" not in out and "action_repeat" in metadata:
+        out["action_repeat"] = int(metadata["action_repeat"])
+    robot = out.get("chaser", metadata["robot"])
+    if isinstance(robot, str):
+        out["chaser"] = policy_chaser(robot, metadata)
+    return out
+
+
 def evaluation_tasks(
     env_kwargs: dict[str, Any],
     chaser: Any,
@@ -92,7 +116,11 @@ def evaluate(
         escapee_timeout: seconds one ``act`` of a user's escapee may take (``None``: no limit).
         batched: kinematic chasers step all of a worker's episodes as one array batch
             (:mod:`chase_escape.envs.batched`); ``False`` runs the single env episode by episode.
+
+    A saved chaser policy brings its robot and ``action_repeat`` where ``env_kwargs`` leave them
+    out (:func:`policy_env_kwargs`), as ``chase-escape eval`` does.
     """
+    env_kwargs = policy_env_kwargs(env_kwargs, chaser)
     tasks = evaluation_tasks(env_kwargs, chaser, escapee, episodes, seed, options, symmetry_weight, escapee_timeout,
                              batched)  # fmt: skip
     results = (executor or SerialExecutor()).map(tasks)

@@ -12,7 +12,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable
 
 from chase_escape.core.records import Episode
-from chase_escape.runtime.tasks import EpisodeTask, SerialExecutor, _check_workers, _chunks, run_tasks
+from chase_escape.runtime.tasks import EpisodeTask, SerialExecutor, check_workers, run_tasks, split_into_chunks
 
 
 class ProcessExecutor(SerialExecutor):
@@ -20,7 +20,7 @@ class ProcessExecutor(SerialExecutor):
 
     def __init__(self, workers: int = 2, max_restarts: int = 3, chunks_per_worker: int = 4) -> None:
         self.workers, self.max_restarts, self.chunks_per_worker = (
-            _check_workers(workers),
+            check_workers(workers),
             max_restarts,
             chunks_per_worker,
         )
@@ -52,7 +52,7 @@ class ProcessExecutor(SerialExecutor):
         tasks = list(tasks)
         # batched episodes take near-equal time: one chunk per worker makes the biggest batches
         per_worker = 1 if tasks and all(t.batch_key() is not None for t in tasks) else self.chunks_per_worker
-        chunks = _chunks(tasks, self.workers * per_worker)
+        chunks = split_into_chunks(tasks, self.workers * per_worker)
         return [ep for chunk in self.call(run_tasks, chunks) for ep in chunk]
 
     def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:

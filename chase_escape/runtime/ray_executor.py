@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from chase_escape.core.records import Episode
-from chase_escape.runtime.tasks import EpisodeTask, SerialExecutor, _check_workers, _chunks, run_tasks
+from chase_escape.runtime.tasks import EpisodeTask, SerialExecutor, check_workers, run_tasks, split_into_chunks
 
 
 class _RayWorker:
@@ -37,7 +37,7 @@ class RayExecutor(SerialExecutor):
         ray = _import_ray(local=address is None)
         from ray.util import ActorPool
 
-        self.workers = _check_workers(workers)
+        self.workers = check_workers(workers)
         self._ray = ray
         self._started = False
         if not ray.is_initialized():
@@ -60,7 +60,7 @@ class RayExecutor(SerialExecutor):
         self._pool = ActorPool(self._actors)
 
     def map(self, tasks: list[EpisodeTask]) -> list[Episode]:
-        chunks = _chunks(list(tasks), self.workers * 4)
+        chunks = split_into_chunks(list(tasks), self.workers * 4)
         return [ep for chunk in self._pool.map(lambda a, c: a.run.remote(c), chunks) for ep in chunk]
 
     def call(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:

@@ -85,7 +85,7 @@ def run_tasks(tasks: list[EpisodeTask]) -> list[Episode]:
     return out  # type: ignore[return-value]
 
 
-def _chunks(tasks: list[EpisodeTask], n: int) -> list[list[EpisodeTask]]:
+def split_into_chunks(tasks: list[EpisodeTask], n: int) -> list[list[EpisodeTask]]:
     """At most ``n`` consecutive chunks of near-equal size (a few per worker balances the load)."""
     size = max(1, -(-len(tasks) // n))
     return [tasks[i : i + size] for i in range(0, len(tasks), size)]
@@ -121,7 +121,7 @@ class SerialExecutor:
         self.close()
 
 
-def _check_workers(workers: Any) -> int:
+def check_workers(workers: Any) -> int:
     if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
     return int(workers)

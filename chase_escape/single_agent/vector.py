@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from chase_escape.core.records import CHASER, ESCAPEE
-from chase_escape.envs.batched import BatchedGame, _check_batch_actions
+from chase_escape.envs.batched import BatchedGame, check_batch_actions
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.policies.actors import Actor
 from chase_escape.policies.escapees import ESCAPEE_TIMEOUT, MLPEscapee
@@ -90,7 +90,7 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
         if not self._row_rngs:
             raise RuntimeError("step() called before reset()")
         active = np.ones(self.num_envs, dtype=bool)
-        a_c = _check_batch_actions(CHASER, actions, active, self.num_envs, 2)
+        a_c = check_batch_actions(CHASER, actions, active, self.num_envs, 2)
         a_e = self._escapee_actions(self.game.observations()[ESCAPEE])
         rewards = self.game.step(a_c, a_e)[CHASER]
         ended = [r is not None for r in self.game.end_reason]
@@ -135,7 +135,7 @@ class ChaserVectorEnv(gym.vector.VectorEnv):
         for i in range(self.num_envs):
             if int(self._which[i]) not in self._learned:
                 out[i] = self._actors[i][self._which[i]].act(obs[i], self._last_info.get(i, {}))
-        return _check_batch_actions(ESCAPEE, out, np.ones(self.num_envs, dtype=bool), self.num_envs, 2)
+        return check_batch_actions(ESCAPEE, out, np.ones(self.num_envs, dtype=bool), self.num_envs, 2)
 
     def _infos(self) -> dict[str, Any]:
         g = self.game

@@ -24,6 +24,7 @@ from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies.actors import Actor
 from chase_escape.runtime.evaluation import resolve_escapee
 from chase_escape.runtime.rollouts import ESCAPEE_TIMEOUT, escapee_rng
+from chase_escape.single_agent import registration  # noqa: F401  (the Gymnasium ids)
 
 
 class ChaserEnv(gym.Env):
@@ -150,10 +151,10 @@ class ChaserParallelEnv(ParallelEnv):
         self.render_mode = self.view.render_mode
         self.metadata = self.game.metadata
 
-    def observation_space(self, agent: str) -> gym.spaces.Box:
+    def observation_space(self, agent: str) -> gym.Space:
         return self.view.observation_space if agent == CHASER else self._unknown(agent)
 
-    def action_space(self, agent: str) -> gym.spaces.Box:
+    def action_space(self, agent: str) -> gym.Space:
         return self.view.action_space if agent == CHASER else self._unknown(agent)
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
