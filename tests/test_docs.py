@@ -46,3 +46,19 @@ def test_every_committed_policy_is_in_the_manifest():
     keys = {"name", "path", "robot", "trainer", "preset", "command", "env_steps", "wall_clock_s", "machine"}
     for entry in manifest:
         assert keys <= set(entry), f"{entry['path']}: missing {sorted(keys - set(entry))}"
+
+
+def _python_blocks(page: Path) -> list[str]:
+    """The page's python blocks, in order, but those that say they are fragments."""
+    import re
+
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+    return [b for b in blocks if not b.startswith("# fragment")]
+
+
+@pytest.mark.parametrize("page", sorted(p.name for p in (ROOT / "docs").glob("*.md") if _python_blocks(p)))
+def test_every_docs_pages_python_blocks_run_in_order_in_a_fresh_folder(tmp_path, page):
+    script = tmp_path / "page.py"
+    script.write_text("\n".join(_python_blocks(ROOT / "docs" / page)))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
