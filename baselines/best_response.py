@@ -1,4 +1,4 @@
-"""Exploitability: how easily fresh adversaries beat a trained chaser (the seed study, issue 23).
+"""Exploitability: how easily fresh adversaries beat a trained chaser (a step of the seed study).
 
 The standard robustness test of adversarial training, which none of the paper's tables has: for a
 final chaser, train K fresh escapees against it alone with LearnToEscape (CMA-ES on the dot-bot's

@@ -1,4 +1,4 @@
-"""The budget curve of the seed study (issue 23): does pi_adversary's advantage appear or grow with
+"""The budget curve of the seed study: does pi_adversary's advantage appear or grow with
 the chaser's compute, as the paper's 3 days of training might suggest?
 
 Some rows of the study (pi_adversary and its strongest baselines) train again at multiples of the

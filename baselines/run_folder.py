@@ -50,7 +50,8 @@ def eval_metrics(summary: dict[str, Any]) -> dict[str, float]:
 
 
 def standard_row(row: dict[str, Any]) -> dict[str, Any]:
-    """``row`` with the metric names of today (module docstring); an escape stage's fitness is the
+    """``row`` with the metric names above (rows written under older names are renamed: ``RENAMED``);
+    an escape stage's fitness is the
     escapees' (``charts/escapee_fitness_*``)."""
     escape = row.get("kind") == "escape"
     out = {}
@@ -63,7 +64,7 @@ def standard_row(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def read_metrics(run_dir: str | Path) -> list[dict[str, Any]]:
-    """A run folder's ``metrics.jsonl`` rows with today's metric names (:func:`standard_row`), ``[]``
+    """A run folder's ``metrics.jsonl`` rows with the current metric names (:func:`standard_row`), ``[]``
     without one; it takes no lock, so finished folders can be read while others train."""
     path = Path(run_dir) / "metrics.jsonl"
     if not path.exists():

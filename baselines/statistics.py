@@ -8,7 +8,7 @@ Scores are a ``(runs, tasks)`` matrix per row: one run per seed, one column per 
 (e.g. pooled unseen catch, best-response escape rate). The bootstrap is *stratified*: each task's
 runs are resampled on their own, which is what scipy's ``bootstrap`` does with one sample per task.
 We use ``scipy.stats.bootstrap`` (percentile intervals, as rliable): rliable itself does not import
-beside today's pandas / arch releases (``arch 7.2``: ``deprecate_kwarg() missing ... new_arg_name``).
+beside the current pandas / arch releases (``arch 7.2``: ``deprecate_kwarg() missing ... new_arg_name``).
 """
 
 from __future__ import annotations

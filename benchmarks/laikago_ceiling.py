@@ -1,4 +1,4 @@
-"""The Laikago's top speed (issue 23, the Laikago's ceiling): how fast a chaser trained only to run
+"""The Laikago's top speed (its ceiling): how fast a chaser trained only to run
 straight gets without falling, against the paper's chasers' 2.40-2.46 m/s (Table II, speed column).
 
 A CMA-ES chaser is trained with the ``small`` preset's levers on the ``straight`` scenario (a still

@@ -1,4 +1,4 @@
-"""The seed study's preset decisions (issue 23), each measured on 2 seeds against committed agile chasers.
+"""The seed study's preset decisions, each measured on 2 seeds against committed agile chasers.
 
 ``escapees``: the dot-bot's reading (reverse allowed, ``v`` in [-2, 2], or forward only, ``v`` in
 [0, 2]) and the escapee budget (LearnToEscape iterations). Fresh escapees are trained against a

@@ -5,7 +5,7 @@ control, and makes the same state reads per step (joint states, base pose, base 
 env; it just skips everything the env adds (validation, observations, rewards, infos). Both stand
 in the reference pose (a fallen robot simulates faster and would flatter the figure). Rounds are
 interleaved and the median kept, since the machine is shared. Target: the env's own work <= 25 us
-per simulation step (issue 24; env/plain >= 0.89 where the plain loop takes 209 us).
+per simulation step (env/plain >= 0.89 where the plain loop takes 209 us).
 
     python benchmarks/throughput.py [--steps 4000] [--rounds 5] [--action-repeat 4]
 """

@@ -38,7 +38,7 @@ def test_every_committed_policy_is_in_the_manifest():
     manifest = json.loads((results / "manifest.json").read_text())["policies"]
     listed = {e["path"] for e in manifest}
     # a row folder holding a trainer checkpoint is a study row still training, committed with its
-    # resume state so that the next session continues it (docs/study.md): not a result yet
+    # resume state so that a later run continues it (docs/study.md): not a result yet
     unfinished = {p.parent for p in results.rglob("checkpoint.npz")}
     on_disk = {str(p.relative_to(ROOT)) for p in results.rglob("*.npz")
                if not any(folder == p.parent or folder in p.parents for folder in unfinished)}  # fmt: skip

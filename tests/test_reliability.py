@@ -1,4 +1,4 @@
-"""Runs that cannot be lost or mixed, inputs that get a clear message (each case of issue 11)."""
+"""Runs that cannot be lost or mixed, inputs that get a clear message."""
 
 from __future__ import annotations
 

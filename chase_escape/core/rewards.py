@@ -21,7 +21,7 @@ Not in the paper either, off by default (``progress_discount="paper"``): with
 only, and a loss ``d_t > d_{t-1}`` counts in full. As written, Eq. 1 discounts losses too, so
 while a target pulls away, facing away from it (a larger ``|theta|``) shrinks the penalty: against
 escapees faster than the chaser, the paper's term pays for not aiming
-(docs/experiments/laikago_learning_speed.md, round 6).
+(measured in docs/experiments/laikago_learning_speed.md).
 
 Escapee: ``r = d_t - d_{t-1}``. Distances are horizontal, base to dot-bot.
 """
