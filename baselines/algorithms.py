@@ -1,7 +1,7 @@
 """The registry of training algorithms: what ``chase-escape train``, ``grid`` and ``eval --run`` use.
 
 Each entry names a family (``cmaes``, ``actor-critic`` or ``sb3``), builds its trainer as
-``cls(config, run_dir, resume=False)`` (the contract in :mod:`chase_escape_baselines.base`), and declares its
+``cls(config, run_dir, resume=False)`` (the contract in :mod:`chase_escape_baselines.common.base`), and declares its
 config class and named presets. Trainers are imported only when built, so listing the algorithms
 needs neither torch nor cma.
 """
@@ -14,16 +14,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .base import Algorithm, RunError
+from .common.base import Algorithm, RunError
 
 if TYPE_CHECKING:
-    from .config import ConfigMixin
+    from .common.config import ConfigMixin
 
 #: Per family, where its trainer and config classes live ("module:attr", imported when first used).
 _FAMILIES = {
-    "cmaes": (".cmaes_trainer:CMAESTrainer", ".config:CMAESConfig"),
-    "actor-critic": (".matd3:MATD3Trainer", ".matd3:MATD3Config"),
-    "sb3": (".sb3:SB3Trainer", ".sb3:SB3Config"),
+    "cmaes": (".cmaes.trainer:CMAESTrainer", ".cmaes.config:CMAESConfig"),
+    "actor-critic": (".actor_critic.trainer:MATD3Trainer", ".actor_critic.trainer:MATD3Config"),
+    "sb3": (".sb3.trainer:SB3Trainer", ".sb3.trainer:SB3Config"),
 }
 
 
@@ -47,11 +47,11 @@ class AlgorithmSpec:
     def presets(self) -> dict[str, Any]:
         """The named starting configs of this algorithm."""
         if self.family == "cmaes":
-            from .presets import PRESETS
+            from .cmaes.presets import PRESETS
 
             return dict(PRESETS)
         if self.family == "actor-critic":
-            from .matd3 import config_for
+            from .actor_critic.trainer import config_for
 
             return {"default": config_for(self.name)}  # MADDPG: MATD3 with its three settings changed
         return {"default": self.config_class()()}

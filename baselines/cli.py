@@ -45,8 +45,8 @@ from chase_escape.policies.escapees import list_escapees
 from chase_escape.robots import CHASERS
 
 from .algorithms import ALGORITHMS
-from .base import RunError
-from .presets import PRESETS
+from .cmaes.presets import PRESETS
+from .common.base import RunError
 
 # The registry imports no trainer (no torch, no cma), so `--help` lists the algorithms without them.
 ALGOS = tuple(ALGORITHMS)
@@ -72,7 +72,7 @@ def _demo(args: argparse.Namespace) -> int:
 def _baselines():
     try:
         import chase_escape_baselines.algorithms
-        import chase_escape_baselines.grid
+        import chase_escape_baselines.experiments.grid
         import chase_escape_baselines.report
     except ImportError as exc:
         raise SystemExit(f"chase-escape: training needs: pip install 'chase_escape[baselines]' ({exc})") from exc
@@ -114,7 +114,7 @@ def _grid(args: argparse.Namespace) -> int:
         grid[key] = values.split(",")
     executor = make_executor(args.executor, workers=args.workers)
     try:
-        rows = bl.grid.grid_search(args.algo, grid, args.out, executor, base=args.set, preset=args.preset)
+        rows = bl.experiments.grid.grid_search(args.algo, grid, args.out, executor, base=args.set, preset=args.preset)
     finally:
         executor.close()
     print((Path(args.out) / "results.md").read_text())
@@ -227,7 +227,7 @@ def _budget_curve(args: argparse.Namespace) -> int:
 
 def _baselines_module(name: str):
     _baselines()
-    return importlib.import_module(f"chase_escape_baselines.{name}")
+    return importlib.import_module(f"chase_escape_baselines.experiments.{name}")
 
 
 def _escapees(args: argparse.Namespace) -> int:
@@ -370,7 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 100 iterations)")  # fmt: skip
     st.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
     st.add_argument("--variants", default="", help="variants of a row beyond the paper to train and test too, "
-                    "comma-separated (chase_escape_baselines.study.VARIANTS)")  # fmt: skip
+                    "comma-separated (chase_escape_baselines.experiments.study.VARIANTS)")  # fmt: skip
     st.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of every CMA-ES run's config")  # fmt: skip
     st.add_argument("--variant-seeds", default=None,

@@ -17,8 +17,8 @@ from chase_escape.runtime.evaluation import evaluate
 from chase_escape.runtime.executors import make_executor
 
 from .algorithms import read_run
-from .base import RunError
-from .plots import learning_curve
+from .common.base import RunError
+from .common.plots import learning_curve
 
 
 def run_escapees(run_dir: Path, folder: str) -> list[str]:
@@ -108,7 +108,7 @@ def film(run_dir: Path, cfg: Any, seed: int = 0) -> Path:
 
 def actor_critic_report(trainer: Any, episodes: int = 20, video: bool = True) -> str:
     """MADDPG / MATD3: evaluation of both actors, per-episode learning curves (paper Fig. 5 right)."""
-    from .plots import actor_critic_curves
+    from .common.plots import actor_critic_curves
 
     run_dir, cfg, pols = trainer.run_dir, trainer.cfg, trainer.policies()
     summary = evaluate(cfg.env_kwargs(), pols["chaser"], pols.get("escapee", cfg.escapee), episodes, 0).summary

@@ -35,7 +35,7 @@ from chase_escape.policies.escapees import MLPEscapee, NamedEscapee  # noqa: E40
 from chase_escape.runtime.batched_rollout import rollout_batch  # noqa: E402
 
 #: ``distinct``: every episode its own chaser and escapee weights (the worst case for the batch);
-#: ``population``: a CMA-ES chase iteration's layout (``cmaes_trainer._chase_iteration``): n / 2
+#: ``population``: a CMA-ES chase iteration's layout (``cmaes/trainer.py``, ``_chase_iteration``): n / 2
 #: candidates x 2 rollouts, every candidate meeting the same 2 escapees of an ensemble of 8
 LAYOUTS = ("distinct", "population")
 
@@ -74,7 +74,7 @@ def batched_rate(kw: dict, n: int, rng: np.random.Generator, split: bool, layout
 
 def cma_iteration_seconds(batched: bool, chaser: str, name: str = "demo", **fields) -> float:
     from chase_escape_baselines.algorithms import make_algorithm
-    from chase_escape_baselines.presets import preset
+    from chase_escape_baselines.cmaes.presets import preset
 
     fields = {"executor": "serial", **fields}
     cfg = preset(name, chaser=chaser, batched=batched, eval_every=1000, **fields)

@@ -18,7 +18,7 @@ import numpy as np
 from chase_escape import MLPPolicy
 from chase_escape.runtime.evaluation import evaluation_tasks
 from chase_escape.runtime.executors import ProcessExecutor
-from chase_escape_baselines.cmaes import CMAES
+from chase_escape_baselines.cmaes.cma import CMAES
 
 POPSIZE = 256
 

@@ -31,8 +31,8 @@ from chase_escape.policies.gaits import load_policy
 from chase_escape.robots.laikago import LaikagoConfig
 from chase_escape.runtime.rollouts import rollout
 from chase_escape_baselines.algorithms import make_algorithm
-from chase_escape_baselines.checkpoint_format import has_checkpoint
-from chase_escape_baselines.presets import PRESETS
+from chase_escape_baselines.cmaes.presets import PRESETS
+from chase_escape_baselines.common.checkpoint_format import has_checkpoint
 
 PAPER_SPEEDS = {"pi_single": 2.45, "pi_adversary": 2.40, "pi_cone (unseen test)": 2.46}  # Table II, m/s
 

@@ -46,9 +46,10 @@ import numpy as np
 from chase_escape.core.metrics import summarize
 from chase_escape.robots.world import SIM_TIMESTEP
 from chase_escape.runtime.evaluation import evaluation_tasks
-from chase_escape_baselines.cmaes_trainer import CMAESTrainer
-from chase_escape_baselines.config import CMAESConfig, EnvConfig
-from chase_escape_baselines.presets import preset
+from chase_escape_baselines.cmaes.config import CMAESConfig
+from chase_escape_baselines.cmaes.presets import preset
+from chase_escape_baselines.cmaes.trainer import CMAESTrainer
+from chase_escape_baselines.common.config import EnvConfig
 
 ZIGZAG_SEED = 7_000_000  # evaluation seeds; training draws its seeds from the run's generator
 SINE_SEED = 8_000_000

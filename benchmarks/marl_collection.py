@@ -15,7 +15,8 @@ import time
 
 from chase_escape.runtime.batched_rollout import Batched, play_batch
 from chase_escape.runtime.rollouts import play
-from chase_escape_baselines.matd3 import MATD3Trainer, NoisyActor, config_for
+from chase_escape_baselines.actor_critic.learner import NoisyActor
+from chase_escape_baselines.actor_critic.trainer import MATD3Trainer, config_for
 
 
 def single_env_sps(trainer: MATD3Trainer, steps: int) -> float:

@@ -43,7 +43,7 @@ import numpy as np
 
 from chase_escape.policies.mlp import MLPPolicy
 from chase_escape.runtime.evaluation import evaluate
-from chase_escape_baselines.matd3 import MATD3Trainer, config_for
+from chase_escape_baselines.actor_critic.trainer import MATD3Trainer, config_for
 
 PROTOCOLS: dict[str, dict[str, Any]] = {
     "paper": {"mode": "chase", "fall_penalty": 0.0, "fall_time_penalty": 0.0},

@@ -76,7 +76,7 @@ def _write_json(path: Path, data: Any) -> None:
 
 # --- ours ------------------------------------------------------------------------------------------
 def ours_config(task: str, seed: int, total_steps: int) -> Any:
-    from chase_escape_baselines.matd3 import config_for
+    from chase_escape_baselines.actor_critic.trainer import config_for
 
     who = {"escapee_learns": False, "escapee": "flee"} if task == "chaser" else {"escapee_learns": True}
     return config_for("maddpg", **ENV, **who, seed=seed, total_steps=total_steps, num_envs=N_ENVS,
@@ -87,7 +87,7 @@ def ours_config(task: str, seed: int, total_steps: int) -> Any:
 
 
 def train_ours(task: str, seed: int, run_dir: Path, total_steps: int) -> dict[str, Any]:
-    from chase_escape_baselines.matd3 import MATD3Trainer
+    from chase_escape_baselines.actor_critic.trainer import MATD3Trainer
 
     curve_file = run_dir / "curve.json"
     curve = json.loads(curve_file.read_text()) if curve_file.exists() else []
@@ -339,7 +339,7 @@ def speed(n_updates: int = 300) -> str:
 
     import torch
 
-    from chase_escape_baselines.matd3 import MATD3Trainer
+    from chase_escape_baselines.actor_critic.trainer import MATD3Trainer
 
     torch.set_num_threads(1)
     out = []

@@ -11,7 +11,8 @@ import tempfile
 import time
 
 from chase_escape.runtime.rollouts import play
-from chase_escape_baselines.matd3 import MATD3Trainer, NoisyActor, config_for
+from chase_escape_baselines.actor_critic.learner import NoisyActor
+from chase_escape_baselines.actor_critic.trainer import MATD3Trainer, config_for
 
 
 def main() -> None:

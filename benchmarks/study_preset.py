@@ -37,10 +37,10 @@ from chase_escape.policies.mlp import MLPPolicy
 from chase_escape.runtime.evaluation import evaluate
 from chase_escape.runtime.executors import EpisodeTask, make_executor
 from chase_escape.runtime.rollouts import rollout
-from chase_escape_baselines.best_response import BestResponseConfig, escape_rate, train_best_responses
-from chase_escape_baselines.cmaes import CMAES
-from chase_escape_baselines.paper_tables import escapee_set
-from chase_escape_baselines.presets import preset
+from chase_escape_baselines.cmaes.cma import CMAES
+from chase_escape_baselines.cmaes.presets import preset
+from chase_escape_baselines.experiments.best_response import BestResponseConfig, escape_rate, train_best_responses
+from chase_escape_baselines.experiments.paper_tables import escapee_set
 
 RESULTS = Path("docs/results")
 CHASERS = {

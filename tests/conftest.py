@@ -18,3 +18,16 @@ def make_env():
     yield _make
     for env in made:
         env.close()
+
+
+@pytest.fixture(scope="session")
+def export_results():
+    """The repository's export tool (``tools/export_results.py``), which the package does not install."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "export_results.py"
+    spec = importlib.util.spec_from_file_location("export_results", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

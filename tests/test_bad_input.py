@@ -143,9 +143,9 @@ def test_the_dotbot_keyword_is_refused_alike_where_escapee_names_the_dotbot():
 
 @pytest.mark.parametrize("bad, message", BAD_KEYWORDS[:-1])  # the trainer picks the mode itself
 def test_the_trainer_configs_refuse_the_env_keywords_the_env_refuses_with_the_same_message(bad, message):
-    from chase_escape_baselines.config import CMAESConfig
-    from chase_escape_baselines.matd3 import MATD3Config
-    from chase_escape_baselines.sb3 import SB3Config
+    from chase_escape_baselines.actor_critic.trainer import MATD3Config
+    from chase_escape_baselines.cmaes.config import CMAESConfig
+    from chase_escape_baselines.sb3.trainer import SB3Config
 
     with pytest.raises((ValueError, TypeError), match=message) as single:
         chase_escape.parallel_env(chaser="unicycle", **bad)

@@ -17,7 +17,7 @@ from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
 from chase_escape.runtime.batched_rollout import rollout_batch
 from chase_escape.runtime.executors import EpisodeTask, run_tasks
 from chase_escape_baselines.algorithms import make_algorithm
-from chase_escape_baselines.presets import preset
+from chase_escape_baselines.cmaes.presets import preset
 
 #: numpy's vector exp / atan2 may round the last bit unlike ``math``'s (module docstring)
 RETURN_TOLERANCE = 1e-9

@@ -8,7 +8,7 @@ import shutil
 
 import pytest
 
-from chase_escape_baselines import budget_curve, reproduce
+from chase_escape_baselines.experiments import budget_curve, reproduce
 
 
 def _status(folder, steps):
@@ -104,7 +104,7 @@ def test_the_cli_refuses_bad_scales_in_one_line(tmp_path, capsys):
     assert not (tmp_path / "c").exists()
 
 
-def test_export_copies_each_budgets_finished_rows_and_keeps_an_unfinished_ones_resume_state(tmp_path):
+def test_export_copies_each_budgets_finished_rows_and_keeps_an_unfinished_ones_resume_state(tmp_path, export_results):
     import numpy as np
 
     from chase_escape import MLPPolicy
@@ -121,7 +121,7 @@ def test_export_copies_each_budgets_finished_rows_and_keeps_an_unfinished_ones_r
         (folder.parent / "reproduce.json").write_text(json.dumps({"robot": "agile", "seed": 1,
                                                                   "runs": {"adversary": run}}))  # fmt: skip
     _result(out / "evaluations" / "pi_adversary_scale0.5_seed1.json", "pi_adversary", 1, 70.0, 0.5)
-    entries = budget_curve.export(out, dest, "chase-escape budget-curve", "test machine")
+    entries = export_results.export_budget_curve(out, dest, "chase-escape budget-curve", "test machine")
     names = [e["name"].removeprefix("budget curve 0.5x, seed 1, adversary: ") for e in entries]
     assert names == ["chaser.npz", "heldout/gen1_escapee0.npz"], names
     copied = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
@@ -129,7 +129,10 @@ def test_export_copies_each_budgets_finished_rows_and_keeps_an_unfinished_ones_r
                       "scale0.5/seed1/adversary/heldout/gen1_escapee0.npz", "scale0.5/seed1/reproduce.json",
                       "scale2/seed1/reproduce.json"]  # fmt: skip
     # a stopped curve's unfinished row travels with its resume state, and has no manifest entry
-    assert budget_curve.export(out, dest, "chase-escape budget-curve", "test machine", in_progress=True) == entries
+    assert (
+        export_results.export_budget_curve(out, dest, "chase-escape budget-curve", "test machine", in_progress=True)
+        == entries
+    )
     assert (dest / "scale2" / "seed1" / "adversary" / "checkpoint.npz").read_bytes() == b"resume state"
 
 
@@ -138,7 +141,7 @@ def test_train_only_needs_no_pool_and_a_point_tested_on_a_smaller_pool_gets_its_
     import numpy as np
 
     from chase_escape import MLPPolicy
-    from chase_escape_baselines.best_response import BestResponseConfig
+    from chase_escape_baselines.experiments.best_response import BestResponseConfig
 
     study_out, out = tmp_path / "study", tmp_path / "curve"
     tiny = ["chase_iterations=1,1,1", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",

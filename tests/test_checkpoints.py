@@ -1,6 +1,6 @@
 """Run folders are data, not code: resuming a folder someone else made runs none of its code.
 
-Every checkpoint is arrays + JSON (``chase_escape_baselines.checkpoint_format``); pycma's state is
+Every checkpoint is arrays + JSON (``chase_escape_baselines.common.checkpoint_format``); pycma's state is
 stored as numbers and written back into a strategy built from the run's own config; MATD3's
 tensors load with ``torch.load(weights_only=True)``; SB3 resumes from the zip's tensors and JSON.
 """
@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chase_escape_baselines import checkpoint_format
+from chase_escape_baselines.actor_critic.trainer import MATD3Trainer, config_for
 from chase_escape_baselines.algorithms import default_config, make_algorithm
-from chase_escape_baselines.base import RunError
-from chase_escape_baselines.cmaes import CMAES, cmaes_from_tree, cmaes_to_tree
-from chase_escape_baselines.matd3 import MATD3Trainer, config_for
-from chase_escape_baselines.presets import preset
+from chase_escape_baselines.cmaes.cma import CMAES, cmaes_from_tree, cmaes_to_tree
+from chase_escape_baselines.cmaes.presets import preset
+from chase_escape_baselines.common import checkpoint_format
+from chase_escape_baselines.common.base import RunError
 
 CLI = [sys.executable, "-m", "chase_escape_baselines.cli"]  # the chase-escape command
 

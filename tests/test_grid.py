@@ -7,7 +7,7 @@ import csv
 import pytest
 
 from chase_escape.runtime.executors import ProcessExecutor
-from chase_escape_baselines.grid import grid_points, grid_search
+from chase_escape_baselines.experiments.grid import grid_points, grid_search
 
 BASE = ["episodes=4", "learning_starts=100", "batch_size=32", "eval_every=4", "eval_episodes=2", "max_steps=50",
         "escapee_learns=false"]  # fmt: skip

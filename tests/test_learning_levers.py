@@ -21,10 +21,10 @@ from chase_escape.robots.laikago import REFERENCE_POSE
 from chase_escape.robots.laikago_kinematics import joint_angles, toe_positions
 from chase_escape.runtime.rollouts import play
 from chase_escape_baselines.algorithms import make_algorithm
-from chase_escape_baselines.cmaes import CMAES
-from chase_escape_baselines.cmaes_trainer import pfsp_weights
-from chase_escape_baselines.config import CMAESConfig
-from chase_escape_baselines.presets import preset
+from chase_escape_baselines.cmaes.cma import CMAES
+from chase_escape_baselines.cmaes.config import CMAESConfig
+from chase_escape_baselines.cmaes.presets import preset
+from chase_escape_baselines.cmaes.trainer import pfsp_weights
 
 
 # --- observation normalisation ------------------------------------------------------------------

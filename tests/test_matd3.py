@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from chase_escape import MLPPolicy, evaluate
-from chase_escape_baselines.matd3 import MADDPG_SETTINGS, MATD3Trainer, actor_to_policy, config_for
+from chase_escape_baselines.actor_critic.learner import actor_to_policy
+from chase_escape_baselines.actor_critic.trainer import MADDPG_SETTINGS, MATD3Trainer, config_for
 
 FAST = {"escapee_learns": False, "scenario": "cone", "learning_starts": 1000, "updates_per_step": 1.0,
         "eval_every": 1000, "eval_episodes": 5}  # fmt: skip
@@ -192,7 +193,7 @@ def test_batched_rounds_store_every_episode_of_the_batch(tmp_path):
 
 
 def test_evaluations_use_the_tests_fall_rule_whatever_the_training_mode(tmp_path):
-    from chase_escape_baselines.run_folder import eval_metrics
+    from chase_escape_baselines.common.run_folder import eval_metrics
 
     tr = _trainer(tmp_path, chaser="agile", escapee="flee", scenario="learned", mode="escape", total_steps=10)
     _full_speed_full_turn(tr)  # it falls in every episode
@@ -205,7 +206,7 @@ def test_evaluations_use_the_tests_fall_rule_whatever_the_training_mode(tmp_path
 
 
 def test_learning_curve_gives_each_agents_raw_line_its_legend_colour():
-    from chase_escape_baselines.plots import actor_critic_figure
+    from chase_escape_baselines.common.plots import actor_critic_figure
 
     log = [{"total_steps": 10 * i, "charts/episodic_return_chaser": float(i), "charts/episodic_return_escapee": -i}
            for i in range(30)]  # fmt: skip

@@ -19,8 +19,8 @@ from chase_escape.core.scenarios import Sine, Unseen
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.robots import AgileConfig
 from chase_escape.robots.world import SIM_TIMESTEP
-from chase_escape_baselines import paper_tables
 from chase_escape_baselines.cli import main
+from chase_escape_baselines.experiments import paper_tables
 
 DT = SIM_TIMESTEP
 FULL_SPEED, STAND = (lambda obs: np.array([1.0, 0.0])), (lambda obs: np.array([-1.0, 0.0]))
@@ -192,7 +192,7 @@ def test_table_commands_report_bad_input_in_one_line(tmp_path, capsys):
 
 
 def test_reproduce_adds_scripted_pursuit_only_where_the_robot_takes_its_commands():
-    from chase_escape_baselines import reproduce
+    from chase_escape_baselines.experiments import reproduce
 
     laikago = [c.label for c in reproduce.chaser_rows(AGILE.parent / "laikago_reproduction", "laikago")]
     assert "pi_cone" in laikago and "pursuit" not in laikago  # the committed rows, no scripted one
@@ -202,7 +202,7 @@ def test_reproduce_adds_scripted_pursuit_only_where_the_robot_takes_its_commands
 
 @pytest.mark.slow
 def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_retrains_nothing(tmp_path):
-    from chase_escape_baselines import reproduce
+    from chase_escape_baselines.experiments import reproduce
 
     tiny = ["chase_iterations=1,1,1", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
             "chase_rollouts=1", "escapees_per_generation=2", "heldout_per_generation=1", "max_steps=100",

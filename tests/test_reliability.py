@@ -22,10 +22,10 @@ from chase_escape import MLPPolicy, evaluate, rollout
 from chase_escape.core.records import CHASER, ESCAPEE
 from chase_escape.policies.escapees import make_escapee, register_escapee, unregister_escapee
 from chase_escape.runtime.executors import ProcessExecutor
-from chase_escape_baselines import checkpoint_format
 from chase_escape_baselines.algorithms import make_algorithm
-from chase_escape_baselines.base import RunError, RunLock
-from chase_escape_baselines.presets import preset
+from chase_escape_baselines.cmaes.presets import preset
+from chase_escape_baselines.common import checkpoint_format
+from chase_escape_baselines.common.base import RunError, RunLock
 
 SMOKE = preset("smoke")
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from chase_escape_baselines.statistics import (
+from chase_escape_baselines.experiments.statistics import (
     interval,
     iqm,
     mean,

@@ -75,6 +75,35 @@ def test_no_import_cycle_in_the_packages():
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
+def test_no_trainer_and_nothing_of_the_env_imports_an_experiment():
+    files = [p for folder in PACKAGES for p in (ROOT / folder).rglob("*.py")]
+    modules = {_module_name(p) for p in files}
+    experiments = "chase_escape_baselines.experiments"
+    assert any(m.startswith(experiments + ".") for m in modules), "no experiment module found: the test would pass"
+    users = {  # the experiments, the CLI that runs them, and the package's face may import them
+        _module_name(p): _imports(p, modules) for p in files
+        if not _module_name(p).startswith((experiments, "chase_escape_baselines.cli"))
+    }  # fmt: skip
+    crossings = sorted(f"{m} -> {t}" for m, targets in users.items() for t in targets if t.startswith(experiments))
+    assert not crossings, "trainers or the env import experiments: " + ", ".join(crossings)
+
+
+def test_the_installed_packages_name_no_path_under_docs():
+    """Copying results into docs/ is the repository's tools/export_results.py, not installed code: no
+    string of the installed packages but their docstrings names a path under docs/."""
+    found = []
+    for folder in PACKAGES:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            tree = ast.parse(path.read_text())
+            docstrings = {id(n.body[0].value) for n in ast.walk(tree)
+                          if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                          and n.body and isinstance(n.body[0], ast.Expr)}  # fmt: skip
+            found += [f"{path.relative_to(ROOT)}:{n.lineno}" for n in ast.walk(tree)
+                      if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docstrings
+                      and ("docs/" in n.value or n.value == "docs")]  # fmt: skip
+    assert not found, "installed code naming docs/: " + ", ".join(found)
+
+
 def test_no_module_imports_another_modules_private_names():
     crossings = []
     for folder in PACKAGES:
@@ -165,7 +194,7 @@ def test_eval_run_works_on_every_algorithms_run(tmp_path, capsys, algo):
 
 
 def test_rows_of_older_runs_take_todays_metric_names():
-    from chase_escape_baselines.run_folder import standard_row
+    from chase_escape_baselines.common.run_folder import standard_row
 
     chase = {"kind": "chase", "fitness_mean": 1.0, "sps": 9.0, "eval_return_mean": 2.0, "eval_catch_rate": 50.0}
     assert standard_row(chase) == {"kind": "chase", "charts/fitness_mean": 1.0, "charts/SPS": 9.0,

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from chase_escape import MLPPolicy
-from chase_escape_baselines import study
-from chase_escape_baselines.best_response import BestResponseConfig, escape_rate, train_best_responses
+from chase_escape_baselines.experiments import study
+from chase_escape_baselines.experiments.best_response import BestResponseConfig, escape_rate, train_best_responses
 
 
 def test_seeds_parse_as_ranges_and_lists():
@@ -100,7 +100,7 @@ def test_a_partial_study_aggregates_the_metrics_it_has(tmp_path):
 
 def test_the_budget_scale_applies_to_the_studys_preset():
     """``--budget-scale`` scales the study's frozen budget (its overrides), not the preset's under it."""
-    from chase_escape_baselines import reproduce
+    from chase_escape_baselines.experiments import reproduce
 
     full = reproduce.cmaes_config("agile", 1.0, list(study.STUDY_OVERRIDES))
     half = reproduce.cmaes_config("agile", 0.5, list(study.STUDY_OVERRIDES), seed=3)
@@ -109,7 +109,7 @@ def test_the_budget_scale_applies_to_the_studys_preset():
     assert half.seed == 3 and half.escapee_forward
 
 
-def test_export_copies_finished_rows_without_their_resume_state(tmp_path):
+def test_export_copies_finished_rows_without_their_resume_state(tmp_path, export_results):
     out, dest = tmp_path / "study", tmp_path / "commit"
     rng = np.random.default_rng(1)
     for row in ("adversary", "cone"):
@@ -124,14 +124,14 @@ def test_export_copies_finished_rows_without_their_resume_state(tmp_path):
         "cone": {"algo": "cmaes-cone", "finished": False, "env_steps": 5, "wall_clock_s": 0.5}}}  # fmt: skip
     (out / "seed0" / "reproduce.json").write_text(json.dumps(status))
     _write(out, "pi_adversary", 0)
-    entries = study.export(out, dest, "chase-escape study", "test machine")
+    entries = export_results.export_study(out, dest, "chase-escape study", "test machine")
     copied = sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file())
     assert copied == ["evaluations/pi_adversary_seed0.json", "seed0/adversary/chaser.npz",
                       "seed0/adversary/heldout/gen1_escapee0.npz", "seed0/reproduce.json"]  # fmt: skip
     assert [(e["role"], e["robot"], e["trainer"]) for e in entries] == [
         ("chaser", "agile", "cmaes-adversarial"), ("escapee", "dotbot", "cmaes-adversarial")]  # fmt: skip
     # a stopped study's unfinished row travels with its resume state, so that it continues
-    again = study.export(out, dest, "chase-escape study", "test machine", in_progress=True)
+    again = export_results.export_study(out, dest, "chase-escape study", "test machine", in_progress=True)
     cone = dest / "seed0" / "cone"
     copied = sorted(str(p.relative_to(cone)) for p in cone.rglob("*") if p.is_file())
     assert copied == ["chaser.npz", "checkpoint.npz", "heldout/gen1_escapee0.npz"]
@@ -140,9 +140,9 @@ def test_export_copies_finished_rows_without_their_resume_state(tmp_path):
     first = out / "seed1" / "adversary"
     first.mkdir(parents=True)
     (first / "checkpoint.npz").write_bytes(b"resume state")
-    assert study.export(out, dest, "chase-escape study", "test machine") == entries
+    assert export_results.export_study(out, dest, "chase-escape study", "test machine") == entries
     assert not (dest / "seed1").exists()
-    study.export(out, dest, "chase-escape study", "test machine", in_progress=True)
+    export_results.export_study(out, dest, "chase-escape study", "test machine", in_progress=True)
     assert sorted(p.name for p in (dest / "seed1").rglob("*")) == ["adversary", "checkpoint.npz"]
 
 
@@ -167,7 +167,7 @@ def test_a_variant_is_compared_with_every_row_in_pi_adversarys_place(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_path):
+def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_path, export_results):
     """A seed whose rows have finished (a random pi_adversary with its held-out set stands in for
     them): ``variants=["pfsp"]`` trains pi_adversary again with PFSP sampling at the study's
     preset, tests it as the rows are tested, on the pooled set too, and exports it."""
@@ -179,7 +179,7 @@ def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_pa
         MLPPolicy.random(3, 2, rng, 0.5, metadata={"robot": "dotbot", "role": "escapee"}).save(
             adversary / "heldout" / f"gen2_escapee{k}.npz"
         )
-    from chase_escape_baselines import reproduce
+    from chase_escape_baselines.experiments import reproduce
 
     done = {"algo": "cmaes-adversarial", "finished": True, "env_steps": 1, "wall_clock_s": 1.0}
     rows = {row: done for row in (*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS)}
@@ -208,7 +208,7 @@ def test_the_study_trains_tests_and_exports_a_variant_beside_a_seeds_rows(tmp_pa
     per_family = result["unseen_scripted_per_family"]
     assert list(per_family) == list(study.SCRIPTED_UNSEEN) == result["scripted_families"]
     assert result["unseen_scripted"] == pytest.approx(sum(f["catch_rate"] for f in per_family.values()) / 5)
-    entries = study.export(out, tmp_path / "commit", "chase-escape study", "test machine")
+    entries = export_results.export_study(out, tmp_path / "commit", "chase-escape study", "test machine")
     variant = [e for e in entries if e["name"].startswith("claim study, variant pfsp, seed 0, adversary: ")]
     assert variant and all("VARIANTS['pfsp']" in e["preset"] for e in variant)
     assert (tmp_path / "commit" / "variants" / "pfsp" / "seed0" / "adversary" / "chaser.npz").exists()

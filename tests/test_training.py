@@ -13,11 +13,11 @@ import pytest
 
 from chase_escape import MLPPolicy, evaluate
 from chase_escape_baselines.algorithms import make_algorithm
-from chase_escape_baselines.base import RunError
-from chase_escape_baselines.cmaes import CMAES
-from chase_escape_baselines.config import CMAESConfig
-from chase_escape_baselines.presets import preset
-from chase_escape_baselines.stages import plan_stages
+from chase_escape_baselines.cmaes.cma import CMAES
+from chase_escape_baselines.cmaes.config import CMAESConfig
+from chase_escape_baselines.cmaes.presets import preset
+from chase_escape_baselines.cmaes.stages import plan_stages
+from chase_escape_baselines.common.base import RunError
 
 
 def _history(run_dir):

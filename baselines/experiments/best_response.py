@@ -17,16 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from chase_escape.core.records import EpisodeSpec
 from chase_escape.core.scenarios import scenario_config
 from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
 from chase_escape.policies.mlp import MLPPolicy
 from chase_escape.robots import DotBot
 from chase_escape.robots.world import SIM_TIMESTEP
 from chase_escape.runtime.evaluation import evaluate, resolve_chaser
-from chase_escape.runtime.executors import EpisodeTask
 
-from .cmaes import CMAES
+from ..cmaes.cma import CMAES
+from ..cmaes.escape import learn_to_escape_step
 
 
 @dataclass(frozen=True)
@@ -83,14 +82,8 @@ def train_best_responses(
             for _ in range(cfg.escapees)]  # fmt: skip
     for iteration in range(1, cfg.iterations + 1):
         seeds = [[int(rng.integers(2**31)) for _ in range(cfg.rollouts)] for _ in cmas]
-        asked = [cma.ask() for cma in cmas]
-        tasks = [EpisodeTask(env_kw, EpisodeSpec(chaser, NamedEscapee(f"br{k}", MLPEscapee(_escapee(x, cfg, k))),
-                                                 seed, {"d_min": cfg.d_min}))
-                 for k, candidates in enumerate(asked) for x in candidates for seed in seeds[k]]  # fmt: skip
-        returns = np.array([e.returns["escapee_0"] for e in executor.map(tasks)])
-        per = returns.reshape(cfg.escapees, cfg.popsize, cfg.rollouts).mean(axis=2)
-        for cma, fitness in zip(cmas, per):
-            cma.tell(fitness)
+        escapee = lambda k, x: NamedEscapee(f"br{k}", MLPEscapee(_escapee(x, cfg, k)))  # noqa: E731
+        learn_to_escape_step(cmas, seeds, [cfg.d_min] * len(cmas), chaser, env_kw, escapee, executor)
         if on_iteration is not None:
             on_iteration(iteration, [_escapee(cma.mean, cfg, k) for k, cma in enumerate(cmas)])
     return [_escapee(cma.mean, cfg, k) for k, cma in enumerate(cmas)]

@@ -1,7 +1,7 @@
 """The run folder: the one owner every trainer uses for what a run leaves on disk.
 
 :class:`RunFolder` takes the folder for this process (the ``flock`` and the ``run.json`` check of
-:func:`chase_escape_baselines.base.open_run_dir`: a fresh run needs an empty folder, ``--resume``
+:func:`chase_escape_baselines.common.base.open_run_dir`: a fresh run needs an empty folder, ``--resume``
 the same algo and config), writes checkpoints atomically, keeps ``metrics.jsonl`` /
 ``metrics.csv`` equal to the checkpointed log, writes every metric to TensorBoard
 (``run_dir/tb``, when ``torch.utils.tensorboard`` is importable), and makes the tqdm bars.

@@ -34,9 +34,9 @@ import numpy as np
 
 from chase_escape.core.checkpoint import atomic_write_bytes
 
+from ..common.run_folder import read_metrics
 from . import paper_tables, reproduce, statistics, study
 from .best_response import BestResponseConfig
-from .run_folder import read_metrics
 
 #: the budgets besides the study's own (1x), as multiples of it
 SCALES = (0.5, 2.0)
@@ -196,23 +196,6 @@ def aggregate(out: str | Path, study_out: str | Path, rows: Sequence[str] = ("ad
     return text
 
 
-def export(out: str | Path, dest: str | Path, command: str, machine: str,
-           in_progress: bool = False) -> list[dict[str, Any]]:  # fmt: skip
-    """Copy the curve's finished rows, evaluations and ``budget_curve.*`` from ``out`` into ``dest``
-    (for a commit; copying ``dest`` back to ``out`` and rerunning the command resumes it), as
-    :func:`.study.export` does for the study; manifest entries named ``"budget curve <x>x, seed <s>,
-    <row>: <file>"``."""
-    out, dest = Path(out), Path(dest)
-    entries = []
-    for scale_folder in sorted(out.glob("scale*")):
-        scale = scale_folder.name.removeprefix("scale")
-        for folder in sorted(scale_folder.glob("seed*")):
-            entries += study.export_run_folder(folder, dest / scale_folder.name / folder.name, f"budget curve {scale}x",
-                                               command, machine, in_progress)  # fmt: skip
-    study.export_tables(out, dest, ("budget_curve.json", "budget_curve.md", "budget_curve.png"))
-    return entries
-
-
 def _markdown(summary: dict[str, Any]) -> str:
     ref = summary["reference"]
     parts = [f"Seeds {summary['seeds']}; per row and budget (x the study's chase budget), the mean over seeds with "
@@ -269,4 +252,4 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
     tmp.replace(path)
 
 
-__all__ = ["METRICS", "SCALES", "aggregate", "evaluate_point", "export", "run_budget_curve", "study_setup"]
+__all__ = ["METRICS", "SCALES", "aggregate", "evaluate_point", "run_budget_curve", "study_setup"]

@@ -11,9 +11,9 @@ grid and the reports use, and nothing else of it:
   escapee ``"ensemble"`` and ``"heldout"`` sets, or the learned ``"escapee"``);
 - ``state.steps``, ``state.seconds``, ``state.log``: env steps, training seconds and the log rows,
   whose metrics have the same names for every algorithm (``charts/``, ``losses/``, ``eval/``:
-  :mod:`chase_escape_baselines.run_folder`);
+  :mod:`chase_escape_baselines.common.run_folder`);
 - ``algo``, ``cfg``, ``run_dir`` and ``close()``; the run folder itself belongs to a
-  :class:`~chase_escape_baselines.run_folder.RunFolder` (lock, ``run.json``, atomic checkpoints,
+  :class:`~chase_escape_baselines.common.run_folder.RunFolder` (lock, ``run.json``, atomic checkpoints,
   metrics files, TensorBoard, progress bars), the same for every trainer.
 """
 

@@ -43,12 +43,13 @@ from chase_escape.robots.world import SIM_TIMESTEP
 from chase_escape.runtime.evaluation import NamedEscapee, evaluation_tasks
 from chase_escape.runtime.executors import EpisodeTask, make_executor
 
-from .base import RunError
-from .checkpoint_format import CHECKPOINT
-from .cmaes import CMAES, cmaes_from_tree, cmaes_to_tree
+from ..common.base import RunError
+from ..common.checkpoint_format import CHECKPOINT
+from ..common.plots import learning_curve
+from ..common.run_folder import RunFolder, eval_metrics
+from .cma import CMAES, cmaes_from_tree, cmaes_to_tree
 from .config import CMAESConfig
-from .plots import learning_curve
-from .run_folder import RunFolder, eval_metrics
+from .escape import learn_to_escape_step
 from .stages import Stage, plan_stages
 
 EVAL_SEED = 1_000_000  # evaluation episodes use seeds of their own, the same at every evaluation
@@ -345,30 +346,16 @@ class CMAESTrainer:
                 x0 = s.rng.normal(0.0, c.sigma0, dim)
                 s.escape_cmas.append(CMAES(x0, c.sigma0, c.escapee_popsize, int(s.rng.integers(2**31)), c.diagonal))
                 s.escape_d_mins.append(float(high - (high - low) * s.rng.random()))
-        env_kw = self.cfg.env_kwargs(stage.scenario, "escape")
-        chaser = self.chaser_policy()
-        tasks, sizes = [], []
-        for k, cma_k in enumerate(s.escape_cmas):
-            seeds = [int(s.rng.integers(2**31)) for _ in range(c.escape_rollouts)]
-            d_min = s.escape_d_mins[k]
-            candidates = cma_k.ask()
-            sizes.append(len(candidates))
-            for x in candidates:
-                spec = NamedEscapee(f"gen{stage.generation}_escapee{k}",
-                                    MLPEscapee(self.escapee_policy(x, d_min, stage.generation)))  # fmt: skip
-                tasks += [
-                    EpisodeTask(env_kw, EpisodeSpec(chaser, spec, seed, {"d_min": d_min}), batched=c.batched)
-                    for seed in seeds
-                ]
-        episodes = self.executor.map(tasks)
-        returns = np.array([e.returns["escapee_0"] for e in episodes])
-        per_escapee, i = [], 0
-        for k, cma_k in enumerate(s.escape_cmas):
-            n = sizes[k] * c.escape_rollouts
-            fit = returns[i : i + n].reshape(sizes[k], -1).mean(axis=1)
-            i += n
-            cma_k.tell(fit)
-            per_escapee.append(fit)
+        # the rollout seeds come from the run's generator, escapee by escapee (CMA-ES samples from its own)
+        seeds = [[int(s.rng.integers(2**31)) for _ in range(c.escape_rollouts)] for _ in s.escape_cmas]
+
+        def escapee(k: int, x: np.ndarray) -> NamedEscapee:
+            policy = self.escapee_policy(x, s.escape_d_mins[k], stage.generation)
+            return NamedEscapee(f"gen{stage.generation}_escapee{k}", MLPEscapee(policy))
+
+        per_escapee, episodes = learn_to_escape_step(s.escape_cmas, seeds, s.escape_d_mins, self.chaser_policy(),
+                                                     self.cfg.env_kwargs(stage.scenario, "escape"), escapee,
+                                                     self.executor, c.batched)  # fmt: skip
         allfit = np.concatenate(per_escapee)
         row = _fitness_row(allfit, episodes, "escapee_")
         row["escapee_best"] = [float(f.max()) for f in per_escapee]

@@ -42,7 +42,6 @@ from chase_escape.runtime.evaluation import evaluate
 
 from . import paper_tables, reproduce, statistics
 from .best_response import PRESETS, BestResponseConfig, exploitability
-from .checkpoint_format import has_checkpoint
 
 #: the aggregate's metrics: higher is better for each (the probability of improvement reads so)
 METRICS = {
@@ -259,87 +258,6 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
     return aggregate(out)
 
 
-#: what a run folder holds that a commit leaves out: the resume state (a row is exported once it has
-#: finished, and a finished row never reads it again), TensorBoard logs, the one-process lock
-EXPORT_SKIP = ("checkpoint.npz", "replay_buffer.npz", "tb", ".lock")
-#: what an unfinished row's export leaves out: it keeps its resume state, so that it continues
-IN_PROGRESS_SKIP = ("tb", ".lock")
-
-
-def export(out: str | Path, dest: str | Path, command: str, machine: str,
-           in_progress: bool = False) -> list[dict[str, Any]]:  # fmt: skip
-    """Copy the study's finished rows (its seeds' and its variants'), evaluations and aggregate
-    from ``out`` into ``dest`` (for a commit; copying ``dest`` back to ``out`` and rerunning the
-    study command resumes it), and return a manifest entry for every policy copied
-    (``docs/results/manifest.json``).
-    ``in_progress``: also copy each row that has a checkpoint but has not finished, resume state
-    included (stop the study first), so that the rerun continues it instead of starting it over;
-    its policies get no manifest entry until it has finished."""
-    out, dest = Path(out), Path(dest)
-    entries = []
-    for folder in sorted(out.glob("seed*")):
-        entries += export_run_folder(folder, dest / folder.name, "claim study", command, machine, in_progress)
-    for folder in sorted(out.glob("variants/*/seed*")):
-        name, preset = folder.parent.name, f"+ study.STUDY_OVERRIDES + study.VARIANTS[{folder.parent.name!r}]"
-        entries += export_run_folder(folder, dest / folder.relative_to(out), f"claim study, variant {name}", command,
-                                     machine, in_progress, preset)  # fmt: skip
-    export_tables(out, dest, ("aggregate.json", "aggregate.md", "aggregate.png"))
-    return entries
-
-
-def export_tables(out: Path, dest: Path, names: Sequence[str]) -> None:
-    """The export's evaluation files (``out/evaluations``, replacing ``dest``'s) and the tables
-    ``names`` made from them, those that exist, copied into ``dest``."""
-    import shutil
-
-    if (out / "evaluations").is_dir():
-        shutil.rmtree(dest / "evaluations", ignore_errors=True)
-        shutil.copytree(out / "evaluations", dest / "evaluations")
-    for name in names:
-        if (out / name).exists():
-            shutil.copy2(out / name, dest / name)
-
-
-def export_run_folder(folder: Path, target: Path, name: str, command: str, machine: str, in_progress: bool = False,
-                      preset: str = "+ study.STUDY_OVERRIDES") -> list[dict[str, Any]]:  # fmt: skip
-    """One ``reproduce`` folder's part of :func:`export`: its finished rows without their resume
-    state (and, ``in_progress``, its unfinished rows with it) copied to ``target``, and a manifest
-    entry named ``"<name>, seed <s>, <row>: <file>"`` for each policy of a finished row (its preset:
-    the robot's, then ``preset``)."""
-    import shutil
-
-    # a seed whose first row is still training has no reproduce.json yet
-    record = folder / "reproduce.json"
-    status = json.loads(record.read_text()) if record.exists() else {"runs": {}}
-    if record.exists() or in_progress:
-        target.mkdir(parents=True, exist_ok=True)
-    if record.exists():
-        atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
-    if in_progress:
-        for row in sorted(
-            {*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS}
-            - {r for r, run in status["runs"].items() if run.get("finished")}
-        ):
-            if has_checkpoint(folder / row):
-                shutil.rmtree(target / row, ignore_errors=True)
-                shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*IN_PROGRESS_SKIP))
-    entries = []
-    for row, run in status["runs"].items():
-        if not run.get("finished"):
-            continue
-        shutil.rmtree(target / row, ignore_errors=True)
-        shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*EXPORT_SKIP))
-        for npz in sorted((target / row).rglob("*.npz")):
-            role = "escapee" if npz.parent.name in ("ensemble", "heldout") or "escapee" in npz.name else "chaser"
-            robot = "dotbot" if role == "escapee" else status["robot"]
-            entries.append({"name": f"{name}, seed {status['seed']}, {row}: {npz.relative_to(target / row)}",
-                            "path": str(npz), "role": role, "robot": robot,
-                            "trainer": run["algo"], "preset": f"{status['robot']} {preset}",
-                            "command": command, "env_steps": run["env_steps"], "wall_clock_s": run["wall_clock_s"],
-                            "machine": machine})  # fmt: skip
-    return entries
-
-
 def aggregate(out: str | Path, reps: int = statistics.REPS) -> str:
     """``aggregate.json`` / ``.md`` / ``.png`` from ``out/evaluations`` alone; the markdown."""
     out = Path(out)
@@ -436,9 +354,6 @@ __all__ = [
     "evaluate_own",
     "evaluate_pooled",
     "evaluate_scripted",
-    "export",
-    "export_run_folder",
-    "export_tables",
     "parse_seeds",
     "pooled_heldout",
     "run_study",

@@ -5,7 +5,7 @@ format by :func:`actor_to_policy`) and centralised critics ``Q_i(s, a_chaser, a_
 the env's global state, one set per learning agent; target networks with Polyak averaging. MATD3
 (Ackermann et al. 2019) = MADDPG (Lowe et al. 2017) with twin critics (the minimum in the
 target), target-policy smoothing and delayed actor updates: the ``n_critics``, ``target_noise``
-and ``policy_delay`` fields of :class:`~.matd3.MATD3Config`.
+and ``policy_delay`` fields of :class:`~.trainer.MATD3Config`.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ from torch import nn
 
 from chase_escape.core.records import AGENTS, CHASER, ESCAPEE
 from chase_escape.policies.mlp import MLPPolicy
+
+from ..common.torch_layers import linear_layers
 
 
 def _mlp(n_in: int, n_out: int, hidden: tuple[int, ...], out_tanh: bool) -> nn.Sequential:
@@ -38,16 +40,9 @@ def actor_to_policy(actor: nn.Sequential, metadata: dict[str, Any]) -> MLPPolicy
     return MLPPolicy.from_layers(linear_layers(actor), metadata)
 
 
-def linear_layers(modules: Any) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``(weight, bias)`` of every ``nn.Linear`` in ``modules``, in order."""
-    return [
-        (m.weight.detach().cpu().numpy(), m.bias.detach().cpu().numpy()) for m in modules if isinstance(m, nn.Linear)
-    ]
-
-
 class AgentNets(nn.Module):
     """One learning agent: actor, its target, ``n_critics`` centralised critics and their targets
-    (``cfg``, here and below, is a :class:`~.matd3.MATD3Config`)."""
+    (``cfg``, here and below, is a :class:`~.trainer.MATD3Config`)."""
 
     def __init__(self, obs_dim: int, act_dim: int, critic_in: int, cfg: Any) -> None:
         super().__init__()

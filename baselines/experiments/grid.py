@@ -24,8 +24,8 @@ from typing import Any
 
 from chase_escape.core.checkpoint import atomic_write_bytes
 
-from .algorithms import algorithm, default_config, make_algorithm
-from .checkpoint_format import has_checkpoint
+from ..algorithms import algorithm, default_config, make_algorithm
+from ..common.checkpoint_format import has_checkpoint
 
 EVAL_KEY = "eval/chaser_return"  # what the table is sorted by, the same name for every trainer
 

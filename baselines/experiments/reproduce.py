@@ -37,9 +37,9 @@ from typing import Any
 
 from chase_escape.core.checkpoint import atomic_write_bytes
 
+from ..algorithms import default_config, make_algorithm
+from ..common.checkpoint_format import has_checkpoint
 from . import paper_tables
-from .algorithms import default_config, make_algorithm
-from .checkpoint_format import has_checkpoint
 
 CMAES_ROWS = {"cone": "cmaes-cone", "circular": "cmaes-circular", "zigzag": "cmaes-zigzag",
               "single": "cmaes-single", "adversary": "cmaes-adversarial"}  # fmt: skip

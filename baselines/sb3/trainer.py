@@ -36,10 +36,10 @@ from chase_escape.policies.mlp import MLPPolicy
 from chase_escape.runtime.evaluation import evaluate
 from chase_escape.single_agent.wrappers import ChaserEnv
 
-from .base import RunError
-from .config import ENV_HELP, EnvConfig, option
-from .matd3 import linear_layers
-from .run_folder import RunFolder, eval_metrics
+from ..common.base import RunError
+from ..common.config import ENV_HELP, EnvConfig, option
+from ..common.run_folder import RunFolder, eval_metrics
+from ..common.torch_layers import linear_layers
 
 
 @dataclass(frozen=True)

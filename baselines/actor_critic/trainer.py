@@ -1,6 +1,6 @@
 """The MATD3 and MADDPG trainers: their config, checkpointed state and training loop, collecting data
 through the shared rollout API (``chase_escape.play``) into a replay buffer (:mod:`.replay_buffer`)
-for the learner (:mod:`.matd3_learner`), with Gaussian exploration noise.
+for the learner (:mod:`.learner`), with Gaussian exploration noise.
 
 MATD3 (Ackermann et al. 2019) = MADDPG (Lowe et al. 2017) with three settings changed, as SB3's
 TD3 relates to DDPG: twin critics with the minimum in the target (``n_critics=2``), target-policy
@@ -30,17 +30,12 @@ from chase_escape.runtime.batched_rollout import Batched, play_batch
 from chase_escape.runtime.evaluation import evaluate
 from chase_escape.runtime.rollouts import play
 
-from .base import RunError
-from .checkpoint_format import CHECKPOINT
-from .config import ENV_HELP, EnvConfig, option
-from .matd3_learner import MATD3, AgentNets, NoisyActor, actor_to_policy, linear_layers
+from ..common.base import RunError
+from ..common.checkpoint_format import CHECKPOINT
+from ..common.config import ENV_HELP, EnvConfig, option
+from ..common.run_folder import RunFolder, eval_metrics
+from .learner import MATD3, NoisyActor, actor_to_policy
 from .replay_buffer import ReplayBuffer
-from .run_folder import RunFolder, eval_metrics
-
-# the learner and the buffer live in their own modules; these names stay importable from here,
-# where checkpoints pickled before the split look for them
-__all__ = ["MATD3", "AgentNets", "MATD3Config", "MATD3State", "MATD3Trainer", "NoisyActor", "ReplayBuffer",
-           "actor_to_policy", "config_for", "linear_layers"]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -376,4 +371,4 @@ def config_for(algo: str, **fields_: Any) -> MATD3Config:
     return replace(cfg, **MADDPG_SETTINGS) if algo == "maddpg" else cfg
 
 
-__all__ = ["MATD3", "MATD3Config", "MATD3Trainer", "ReplayBuffer", "actor_to_policy", "config_for"]
+__all__ = ["MADDPG_SETTINGS", "MATD3Config", "MATD3State", "MATD3Trainer", "config_for"]

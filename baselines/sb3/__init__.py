@@ -1,0 +1,1 @@
+"""Stable-Baselines3's PPO and SAC as chaser trainers, through the single-agent view."""
