@@ -89,6 +89,32 @@ GAIT = ("--set", "chaser=laikago", "--set", "policy=gait", "--set", "symmetry_we
 @pytest.mark.slow
 @pytest.mark.parametrize("options", [(), LEVERS, GAIT], ids=["paper-options", "learning-speed-options", "laikago-gait"])
 def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path, options):
+    a, b = _kill_and_resume(tmp_path, options)
+    assert (a.obs_mean is not None) == bool(options)
+    if options:
+        assert np.array_equal(a.obs_std, b.obs_std)
+
+
+@pytest.mark.slow
+def test_resume_after_sigkill_keeps_the_warm_start(tmp_path):
+    prior = tmp_path / "prior"
+    subprocess.run(_train_cmd(prior, "--set", "obs_norm=true", "--set", "generations=1"), check=True,
+                   capture_output=True, timeout=300)  # fmt: skip
+    warm = ("--set", f"init_chaser={prior / 'chaser.npz'}", "--set", "obs_norm=true", "--set", "warm_sigma0=0.03")
+    a, b = _kill_and_resume(tmp_path, warm)
+    assert np.array_equal(a.obs_std, b.obs_std)
+    start = MLPPolicy.load(prior / "chaser.npz").get_params()
+    for run in ("full", "killed"):  # both began at the prior, the resumed one too
+        assert np.array_equal(MLPPolicy.load(tmp_path / run / "init_chaser.npz").get_params(), start)
+    cold = tmp_path / "cold"
+    subprocess.run(_train_cmd(cold, "--set", "obs_norm=true", "--set", "warm_sigma0=0.03"), check=True,
+                   capture_output=True, timeout=300)  # fmt: skip
+    assert _history(cold)[0] != _history(tmp_path / "full")[0]  # the warm start changed the first iteration
+
+
+def _kill_and_resume(tmp_path, options):
+    """The same run twice, one killed with SIGKILL mid-run and resumed: their histories must match;
+    returns both final chasers."""
     full, killed = tmp_path / "full", tmp_path / "killed"
     subprocess.run(_train_cmd(full, *options), check=True, capture_output=True, timeout=300)
     proc = subprocess.Popen(_train_cmd(killed, *options), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -106,9 +132,7 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path, options
     assert _history(killed) == _history(full)
     a, b = MLPPolicy.load(full / "chaser.npz"), MLPPolicy.load(killed / "chaser.npz")
     assert np.array_equal(a.get_params(), b.get_params())
-    assert (a.obs_mean is not None) == bool(options)
-    if options:
-        assert np.array_equal(a.obs_std, b.obs_std)
+    return a, b
 
 
 @pytest.mark.slow

@@ -32,6 +32,15 @@ class CMAESConfig(EnvConfig):
         "CMA-ES initial step size of the chase stages warm-started from a previous "
         "generation's chaser (0: sigma0, the paper's restart)",
     )
+    init_chaser: str = option(
+        "",
+        "a saved chaser policy (.npz) the first chase stage starts from: its parameters as the CMA mean, its "
+        "observation statistics as the normaliser's (the same robot, control rate, policy class and network; "
+        "empty: zeros, the paper's start)",
+    )
+    init_sigma0: float = option(
+        0.0, "with init_chaser: the first chase stage's initial step size (0: warm_sigma0, else sigma0)"
+    )
     diagonal: bool = option(True, "diagonal covariance (full CMA learns nothing at ~6.7k dimensions)")
     chase_rollouts: int = option(8, "rollouts per chaser candidate, each against a sampled adversary")
     ensemble_sampling: str = option(
@@ -101,7 +110,7 @@ class CMAESConfig(EnvConfig):
         self.check_minimums(
             {"generations": 1, "chase_iterations": 1, "escape_iterations": 1, "escapees_per_generation": 1,
              "chaser_popsize": 2, "escapee_popsize": 2, "chase_rollouts": 1, "escape_rollouts": 1,
-             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "warm_sigma0": 0},
+             "eval_every": 1, "eval_episodes": 1, "workers": 1, "hidden": 1, "warm_sigma0": 0, "init_sigma0": 0},
             positive=("sigma0",),
         )  # fmt: skip
         check_executor(self.executor)

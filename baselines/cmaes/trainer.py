@@ -35,7 +35,7 @@ import numpy as np
 from chase_escape.core.metrics import summarize
 from chase_escape.core.records import EpisodeSpec
 from chase_escape.policies.escapees import MLPEscapee, make_escapee
-from chase_escape.policies.gaits import FootTrotGenerator, GaitPolicy, TrotGenerator
+from chase_escape.policies.gaits import FootTrotGenerator, GaitPolicy, TrotGenerator, load_policy
 from chase_escape.policies.mlp import MLPPolicy
 from chase_escape.policies.normalisation import RunningMeanStd
 from chase_escape.robots import DotBot, chaser_dims
@@ -52,6 +52,8 @@ from .config import CMAESConfig
 from .escape import learn_to_escape_step
 from .stages import Stage, plan_stages
 
+#: how many observations a prior's statistics count as when its file does not say (init_chaser)
+INIT_OBS_COUNT = 1_000_000
 EVAL_SEED = 1_000_000  # evaluation episodes use seeds of their own, the same at every evaluation
 #: PFSP's weighting (prioritised fictitious self-play, Vinyals et al. 2019, AlphaStar's "hard"
 #: f(c) = (1 - c)^p): adversaries the chaser catches least are met most
@@ -143,6 +145,8 @@ class CMAESTrainer:
         for name in names:
             make_escapee(name)  # an unknown name fails now, before the run folder is touched
         self._executor = None
+        # a prior that this run cannot start from is refused before the run folder is touched
+        prior = self._checked_prior(config.init_chaser) if config.init_chaser and not resume else None
         self.folder = RunFolder(self.run_dir, algo, config, resume)
         try:
             if resume:
@@ -155,11 +159,55 @@ class CMAESTrainer:
                 self.state = TrainState(rng=np.random.default_rng(config.seed), chaser_params=np.zeros(0), algo=algo,
                                         obs_rms=RunningMeanStd(self.obs_dim) if config.obs_norm else None)  # fmt: skip
                 self.state.chaser_params = self._chaser(None).get_params()  # zeros, sized for the policy class
+                if prior is not None:
+                    self._start_from(prior, config.init_chaser)
                 self.state.ensemble = [Adversary(name, None, config.d_min, 0) for name in names]
             self.folder.rewrite_metrics(self.state.log)
         except BaseException:
             self.folder.close()
             raise
+
+    def _checked_prior(self, path: str) -> MLPPolicy | GaitPolicy:
+        """``init_chaser``'s policy, once it is known to be a chaser this run could have trained (its
+        robot, control rate, action scale, policy class, network); else a one-line ``RunError``."""
+        c = self.cfg
+        try:
+            saved = load_policy(path, role="chaser")
+        except (OSError, ValueError) as exc:
+            raise RunError(f"init_chaser: {exc}") from None
+        template = self._chaser(None)
+        want = {**c.robot_metadata(), "policy": type(template).__name__, "hidden": tuple(template.hidden),
+                "parameters": template.get_params().size}  # fmt: skip
+        meta = saved.metadata
+        got = {
+            **{k: meta.get(k, 1 if k == "action_repeat" else None) for k in c.robot_metadata()},
+            "policy": type(saved).__name__,
+            "hidden": tuple(saved.hidden),
+            "parameters": saved.get_params().size,
+        }
+        if isinstance(saved, GaitPolicy) and isinstance(template, GaitPolicy):  # the same trajectory generator
+            want["generator"], got["generator"] = template.generator, saved.generator
+            want["control_dt"], got["control_dt"] = template.control_dt, saved.control_dt
+        if "action_scale" in want and got.get("action_scale") is None:
+            got["action_scale"] = 0.5  # saved before the option: the scale it ran at
+        diff = {k: (want[k], got[k]) for k in want if want[k] != got[k]}
+        if diff:
+            text = ", ".join(f"{k} {w!r} expected, {g!r} found" for k, (w, g) in diff.items())
+            raise RunError(f"init_chaser {path}: not a chaser this run can start from ({text})")
+        return saved
+
+    def _start_from(self, saved: MLPPolicy | GaitPolicy, path: str) -> None:
+        """``init_chaser``: the prior's parameters become the chaser's mean and its observation
+        statistics the normaliser's (as ``INIT_OBS_COUNT`` observations where its file does not
+        record its count); a copy stays in the run folder (``init_chaser.npz``, with its source),
+        so that the folder says where its rows started."""
+        self.state.chaser_params = np.array(saved.get_params(), dtype=np.float64)
+        rms, mean, std = self.state.obs_rms, saved.obs_mean, saved.obs_std
+        if rms is not None and mean is not None and std is not None:
+            rms.count = int(saved.metadata.get("obs_count", INIT_OBS_COUNT))
+            rms.mean = np.array(mean, dtype=np.float64)
+            rms.m2 = np.square(np.asarray(std, dtype=np.float64)) * rms.count
+        saved.save(self.run_dir / "init_chaser.npz", source=str(path))
 
     # --- policies ------------------------------------------------------------------------------
     def chaser_policy(self, params: np.ndarray | None = None) -> MLPPolicy | GaitPolicy:
@@ -170,6 +218,10 @@ class CMAESTrainer:
         """A chaser of the configured class (``params=None``: all zeros)."""
         c = self.cfg
         meta = {**c.robot_metadata(), "role": "chaser", "d_min": c.d_min, "algo": self.algo}
+        state = getattr(self, "state", None)  # None while init_chaser's prior is checked
+        rms = state.obs_rms if state is not None else None
+        if rms is not None and rms.count:
+            meta["obs_count"] = rms.count  # what init_chaser carries over with the statistics
         policy: MLPPolicy | GaitPolicy
         if c.policy in ("gait", "foot-gait"):
             # the foot trot's joint angles are in action units: the same scale as the robot's
@@ -178,7 +230,6 @@ class CMAESTrainer:
                                 generator)  # fmt: skip
         else:
             policy = MLPPolicy(self.obs_dim, self.act_dim, c.hidden, params, meta)
-        rms = self.state.obs_rms
         if rms is not None and rms.count:
             policy.set_normalizer(rms.mean, rms.std)
         return policy
@@ -272,9 +323,14 @@ class CMAESTrainer:
 
     def _chase_iteration(self, stage: Stage) -> dict[str, Any]:
         s, c = self.state, self.cfg
-        if s.chaser_cma is None:  # warm start from the previous generation's mean
+        if s.chaser_cma is None:  # warm start from the previous generation's mean (or from init_chaser)
             # A learned gait sits in a narrow basin: sigma0 around it makes the whole population fall.
-            sigma = c.warm_sigma0 if stage.generation > 1 and c.warm_sigma0 > 0 else c.sigma0
+            warm = stage.generation > 1 or bool(c.init_chaser)
+            sigma = c.sigma0
+            if warm and c.warm_sigma0 > 0:
+                sigma = c.warm_sigma0
+            if stage.generation == 1 and c.init_chaser and c.init_sigma0 > 0:
+                sigma = c.init_sigma0
             s.chaser_cma = CMAES(s.chaser_params, sigma, c.chaser_popsize, int(s.rng.integers(2**31)),
                                  c.diagonal, c.mirrored, c.mean_lr)  # fmt: skip
         opponents = self.chase_opponents(stage)
