@@ -117,44 +117,13 @@ def train_ours(task: str, seed: int, run_dir: Path, total_steps: int) -> dict[st
 
 # --- BenchMARL -------------------------------------------------------------------------------------
 try:  # BenchMARL pickles the task and the callbacks into its folder: module-level classes
-    from benchmarl.environments.pettingzoo.common import PettingZooClass
     from benchmarl.experiment import Callback
+
+    # the task class of the tested BenchMARL example (docs/clients.md), which takes the chaser-only view too
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "examples" / "clients"))
+    from benchmarl_mappo import ChaseEscapeTask
 except ImportError:  # --report needs no BenchMARL
-    PettingZooClass = Callback = object
-
-
-class ChaseEscapeTask(PettingZooClass):  # type: ignore[misc, valid-type]
-    """chase_escape as a BenchMARL task: ``config`` holds the env's keywords, and ``escapee`` for
-    the chaser-only view (:class:`chase_escape.ChaserParallelEnv`)."""
-
-    def get_env_fun(self, num_envs, continuous_actions, seed, device):
-        from torchrl.envs.libs.pettingzoo import PettingZooWrapper
-
-        import chase_escape
-
-        config = dict(self.config)
-        make = chase_escape.ChaserParallelEnv if "escapee" in config else chase_escape.parallel_env
-        return lambda: PettingZooWrapper(env=make(**config), return_state=True, categorical_actions=False,
-                                         done_on_any=False, seed=seed, device=device)  # fmt: skip
-
-    def supports_continuous_actions(self) -> bool:
-        return True
-
-    def supports_discrete_actions(self) -> bool:
-        return False
-
-    def has_state(self) -> bool:
-        return True
-
-    def has_render(self, env) -> bool:
-        return False
-
-    def max_steps(self, env) -> int:
-        return self.config["max_steps"]
-
-    @staticmethod
-    def env_name() -> str:
-        return "chase_escape"
+    Callback = object
 
 
 def _benchmarl_task(task: str) -> Any:

@@ -46,7 +46,9 @@ ENV_KWARGS = {"chaser": "unicycle", "scenario": "learned", "max_steps": 100, "ac
 
 
 class ChaseEscapeTask(PettingZooClass):
-    """chase_escape as a BenchMARL task; ``config`` holds the keywords of ``parallel_env``.
+    """chase_escape as a BenchMARL task; ``config`` holds the keywords of ``parallel_env``, or with
+    an ``escapee`` (a registered name) those of ``chase_escape.ChaserParallelEnv``: the chaser as
+    the one agent, the escapee played by that policy.
 
     Built on BenchMARL's own PettingZoo task class, which already derives the group map
     (``{"chaser": ["chaser_0"], "escapee": ["escapee_0"]}``) and the observation, state, info and
@@ -55,9 +57,10 @@ class ChaseEscapeTask(PettingZooClass):
 
     def get_env_fun(self, num_envs, continuous_actions, seed, device):
         config = dict(self.config)  # not vectorised: BenchMARL runs num_envs copies in a SerialEnv
+        make = chase_escape.ChaserParallelEnv if "escapee" in config else chase_escape.parallel_env
         return lambda: PettingZooWrapper(
-            env=chase_escape.parallel_env(**config), return_state=True, categorical_actions=False,
-            done_on_any=False, seed=seed, device=device,
+            env=make(**config), return_state=True, categorical_actions=False, done_on_any=False, seed=seed,
+            device=device,
         )  # fmt: skip
 
     def supports_continuous_actions(self) -> bool:
