@@ -25,6 +25,7 @@ MLP; the export is checked against BenchMARL's own forward on 256 observations).
     python benchmarks/marl_peer.py --out runs/marl_peer [--task chaser] [--seeds 0,1,2] [--workers 2]
     python benchmarks/marl_peer.py --out runs/marl_peer --report     # tables + plot from the runs
     python benchmarks/marl_peer.py --speed                          # updates / s of each learner
+    python benchmarks/marl_peer.py --out runs/marl_peer --export docs/results/marl_peer --command "..."
 
 Needs BenchMARL: ``pip install torch==2.13.0 && pip install -e ".[baselines,clients]"``.
 A finished run is read back; an unfinished BenchMARL run starts over (its checkpoints are off);
@@ -54,6 +55,12 @@ SHARED = {"hidden": (64, 64), "lr": 1e-3, "gamma": 0.99, "tau": 0.005, "batch_si
 CURVE_ENV = {**ENV, "mode": "chase", "max_steps": 1000}
 CURVE_EPISODES, CURVE_SEED = 20, 777_000
 IMPLEMENTATIONS = ("ours", "benchmarl")
+#: ours with what differs in BenchMARL's MADDPG made as BenchMARL does it (``--impls ours_bm``): its
+#: gradient-norm clip of 5, TD targets from the current actor (TorchRL's DDPGLoss, delay_actor=False)
+#: and its random first batch (the collector rounds 2000 random frames up to one batch of 5000)
+OURS_AS_BENCHMARL = {"max_grad_norm": 5.0, "target_actor": False, "learning_starts": BATCH_FRAMES}
+OURS = {"ours": {}, "ours_bm": OURS_AS_BENCHMARL}
+LABELS = {"ours": "ours", "benchmarl": "BenchMARL", "ours_bm": "ours, BenchMARL's 3 differences"}
 
 
 def curve_point(chaser: Any, steps: int) -> dict[str, float]:
@@ -75,24 +82,24 @@ def _write_json(path: Path, data: Any) -> None:
 
 
 # --- ours ------------------------------------------------------------------------------------------
-def ours_config(task: str, seed: int, total_steps: int) -> Any:
+def ours_config(task: str, seed: int, total_steps: int, impl: str = "ours") -> Any:
     from chase_escape_baselines.actor_critic.trainer import config_for
 
     who = {"escapee_learns": False, "escapee": "flee"} if task == "chaser" else {"escapee_learns": True}
-    return config_for("maddpg", **ENV, **who, seed=seed, total_steps=total_steps, num_envs=N_ENVS,
-                      hidden=SHARED["hidden"], actor_lr=SHARED["lr"], critic_lr=SHARED["lr"], gamma=SHARED["gamma"],
-                      tau=SHARED["tau"], batch_size=SHARED["batch_size"], buffer_size=SHARED["buffer_size"],
-                      learning_starts=SHARED["random_steps"], exploration_noise=SHARED["noise"],
-                      updates_per_step=SHARED["updates_per_step"], eval_every=10**6)  # fmt: skip
+    fields = {"hidden": SHARED["hidden"], "actor_lr": SHARED["lr"], "critic_lr": SHARED["lr"], "gamma": SHARED["gamma"],
+              "tau": SHARED["tau"], "batch_size": SHARED["batch_size"], "buffer_size": SHARED["buffer_size"],
+              "learning_starts": SHARED["random_steps"], "exploration_noise": SHARED["noise"],
+              "updates_per_step": SHARED["updates_per_step"], "eval_every": 10**6, **OURS[impl]}  # fmt: skip
+    return config_for("maddpg", **ENV, **who, seed=seed, total_steps=total_steps, num_envs=N_ENVS, **fields)
 
 
-def train_ours(task: str, seed: int, run_dir: Path, total_steps: int) -> dict[str, Any]:
+def train_ours(task: str, seed: int, run_dir: Path, total_steps: int, impl: str = "ours") -> dict[str, Any]:
     from chase_escape_baselines.actor_critic.trainer import MATD3Trainer
 
     curve_file = run_dir / "curve.json"
     curve = json.loads(curve_file.read_text()) if curve_file.exists() else []
     resume = (run_dir / "checkpoint.npz").exists()
-    trainer = MATD3Trainer("maddpg", ours_config(task, seed, total_steps), run_dir, resume=resume)
+    trainer = MATD3Trainer("maddpg", ours_config(task, seed, total_steps, impl), run_dir, resume=resume)
     if not curve:
         curve.append(curve_point(trainer.policies()["chaser"], 0))
 
@@ -232,15 +239,18 @@ def run_one(job: tuple[str, str, int, str, int]) -> dict[str, Any]:
     if done.exists():
         return json.loads(done.read_text())
     run_dir.mkdir(parents=True, exist_ok=True)
-    train = train_ours if impl == "ours" else train_benchmarl
-    budget = train(task, seed, run_dir, total_steps)
+    if impl in OURS:
+        budget = train_ours(task, seed, run_dir, total_steps, impl)
+    else:
+        budget = train_benchmarl(task, seed, run_dir, total_steps)
     row = {"impl": impl, "task": task, "seed": seed, **budget, **test_chaser(_load(run_dir / "chaser.npz"))}
     _write_json(done, row)
     return row
 
 
 def t_interval(values: list[float]) -> tuple[float, float, float]:
-    """Mean and Student-t 95 % interval over seeds (3 seeds: a bootstrap would understate it)."""
+    """Mean and Student-t 95 % interval over seeds (3 seeds: a bootstrap would understate it),
+    clipped to the [0, 100] a rate can take."""
     from scipy import stats
 
     x = np.asarray(values, dtype=np.float64)
@@ -248,7 +258,16 @@ def t_interval(values: list[float]) -> tuple[float, float, float]:
     if x.size < 2:
         return m, m, m
     half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
-    return m, m - half, m + half
+    return m, max(m - half, 0.0), min(m + half, 100.0)
+
+
+#: the curve points averaged as a run's late figure: one snapshot is noisy, the policies flip
+LATE_POINTS = 3
+
+
+def late(curve: list[dict[str, float]], key: str) -> float:
+    """The mean of ``key`` over a curve's last ``LATE_POINTS`` points (the last 40 000 env steps)."""
+    return float(np.mean([p[key] for p in curve[-LATE_POINTS:]]))
 
 
 def report(out: str, tasks: list[str]) -> str:
@@ -261,37 +280,44 @@ def report(out: str, tasks: list[str]) -> str:
     root = Path(out)
     rows = [json.loads(p.read_text()) for p in sorted(root.glob("*/peer_result.json"))]
     lines = []
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5.5 * len(tasks), 3.8), squeeze=False)
-    for ax, task in zip(axes[0], tasks):
+    fig, axes = plt.subplots(2, len(tasks), figsize=(5.5 * len(tasks), 6.6), squeeze=False, sharex=True)
+    for col, task in enumerate(tasks):
+        ax, ax_fall = axes[0, col], axes[1, col]
         who = "the chaser alone learns, against `flee`" if task == "chaser" else "both agents learn"
         lines += [f"### Agile chaser, {who}", "",
                   "| implementation | seeds | catch % (20 s) [95 % CI] | fall % (20 s) [95 % CI] | catch % (4 s) | "
-                  "fall % (4 s) | env steps | updates | s / run | per seed (catch % / fall %) |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-        for impl, colour in zip(IMPLEMENTATIONS, ("tab:blue", "tab:orange")):
+                  "fall % (4 s) | late catch % [95 % CI] | late fall % | env steps | updates | s / run "
+                  "| per seed (catch % / fall %) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for impl, colour in zip((*IMPLEMENTATIONS, "ours_bm"), ("tab:blue", "tab:orange", "tab:green")):
             rs = sorted((r for r in rows if r["impl"] == impl and r["task"] == task), key=lambda r: r["seed"])
             if not rs:
                 continue
             c, f = t_interval([r["catch_rate"] for r in rs]), t_interval([r["fall_rate"] for r in rs])
+            curves = [json.loads((root / run_name(impl, task, r["seed"]) / "curve.json").read_text()) for r in rs]
+            lc = t_interval([late(cv, "catch_rate") for cv in curves])
             per_seed = ", ".join(f"{r['catch_rate']:.0f} / {r['fall_rate']:.0f}" for r in rs)
             lines.append(
-                f"| {impl} | {len(rs)} | {c[0]:.1f} [{c[1]:.1f}, {c[2]:.1f}] | {f[0]:.1f} [{f[1]:.1f}, {f[2]:.1f}] | "
+                f"| {LABELS[impl]} | {len(rs)} | {c[0]:.1f} [{c[1]:.1f}, {c[2]:.1f}] | "
+                f"{f[0]:.1f} [{f[1]:.1f}, {f[2]:.1f}] | "
                 f"{np.mean([r['catch_rate_4s'] for r in rs]):.1f} | {np.mean([r['fall_rate_4s'] for r in rs]):.1f} | "
+                f"{lc[0]:.1f} [{lc[1]:.1f}, {lc[2]:.1f}] | {np.mean([late(cv, 'fall_rate') for cv in curves]):.1f} | "
                 f"{np.mean([r['env_steps'] for r in rs]):.0f} | {np.mean([r['updates'] for r in rs]):.0f} | "
                 f"{np.mean([r['seconds'] for r in rs]):.0f} | {per_seed} |"
             )
-            curves = [json.loads((root / run_name(impl, task, r["seed"]) / "curve.json").read_text()) for r in rs]
-            steps = [p["env_steps"] for p in curves[0]]
-            if all([p["env_steps"] for p in cv] == steps for cv in curves):
-                stats_ = [t_interval([cv[i]["catch_rate"] for cv in curves]) for i in range(len(steps))]
-                x = np.asarray(steps) / 1000
-                ax.plot(x, [s[0] for s in stats_], color=colour, label=f"{impl} MADDPG ({len(rs)} seeds)")
-                ax.fill_between(x, [max(s[1], 0) for s in stats_], [min(s[2], 100) for s in stats_], color=colour,
-                                alpha=0.2)  # fmt: skip
+            # the i-th test of every run is at about i x CURVE_EVERY env steps (where a batch or a
+            # round crossed it): averaged point by point, at the runs' mean env steps
+            n = min(len(cv) for cv in curves)
+            x = np.array([np.mean([cv[i]["env_steps"] for cv in curves]) for i in range(n)]) / 1000
+            for axis, key in ((ax, "catch_rate"), (ax_fall, "fall_rate")):
+                stats_ = [t_interval([cv[i][key] for cv in curves]) for i in range(n)]
+                axis.plot(x, [s[0] for s in stats_], color=colour, marker="o", markersize=3,
+                          label=f"{LABELS[impl]} ({len(rs)} seeds)")  # fmt: skip
+                axis.fill_between(x, [s[1] for s in stats_], [s[2] for s in stats_], color=colour, alpha=0.2)
         lines.append("")
         title = f"agile chaser, {'chaser vs flee' if task == 'chaser' else 'both learn'}"
-        ax.set(title=title, xlabel="env steps (thousands)", ylabel="catch % vs flee (20 s, 20 episodes)",
-               ylim=(-2, 102))  # fmt: skip
+        ax.set(title=title, ylabel="catch % vs flee (20 s, 20 episodes)", ylim=(-2, 102))
+        ax_fall.set(xlabel="env steps (thousands)", ylabel="fall % (same episodes)", ylim=(-2, 102))
         ax.legend(loc="upper left")
     fig.tight_layout()
     fig.savefig(root / "learning_curves.png", dpi=110)
@@ -299,6 +325,33 @@ def report(out: str, tasks: list[str]) -> str:
     (root / "results.md").write_text(text + "\n")
     _write_json(root / "results.json", rows)
     return text
+
+
+def export(out: str, dest: str, command: str, machine: str) -> None:
+    """Copy the finished runs' chasers and curves, the tables and the plot into ``dest`` and list the
+    chasers in ``docs/results/manifest.json`` (``tools/export_results.py``'s manifest update)."""
+    import shutil
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from export_results import add_to_manifest
+
+    src, target = Path(out), Path(dest)
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("results.md", "results.json", "learning_curves.png"):
+        shutil.copy2(src / name, target / name)
+    entries = []
+    for done in sorted(src.glob("*/peer_result.json")):
+        row, run = json.loads(done.read_text()), done.parent
+        (target / run.name).mkdir(exist_ok=True)
+        for name in ("chaser.npz", "curve.json", "peer_result.json"):
+            shutil.copy2(run / name, target / run.name / name)
+        who = "the chaser alone, against flee" if row["task"] == "chaser" else "both agents learning"
+        entries.append({"name": f"peer comparison, {row['impl']} MADDPG, seed {row['seed']} ({who})",
+                        "path": str(target / run.name / "chaser.npz"), "role": "chaser", "robot": "agile",
+                        "trainer": "maddpg" if row["impl"] == "ours" else "benchmarl maddpg",
+                        "preset": "benchmarks/marl_peer.py SHARED", "command": command, "env_steps": row["env_steps"],
+                        "updates": row["updates"], "wall_clock_s": row["seconds"], "machine": machine})  # fmt: skip
+    add_to_manifest(entries)
 
 
 def speed(n_updates: int = 300) -> str:
@@ -344,9 +397,15 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--report", action="store_true", help="only the tables and the plot from finished runs")
     parser.add_argument("--speed", action="store_true", help="only the updates / s of each learner")
+    parser.add_argument("--export", metavar="DEST", help="copy the finished runs into DEST and list them")
+    parser.add_argument("--command", default="", help="with --export: the command that made the runs")
+    parser.add_argument("--machine", default="2-core development machine, no GPU", help="with --export")
     args = parser.parse_args()
     if args.speed:
         print(speed())
+        return
+    if args.export:
+        export(args.out, args.export, args.command, args.machine)
         return
     tasks = args.tasks.split(",")
     if not args.report:

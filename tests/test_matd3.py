@@ -216,3 +216,35 @@ def test_learning_curve_gives_each_agents_raw_line_its_legend_colour():
               zip(ax.get_legend().get_texts(), ax.get_legend().legend_handles)}  # fmt: skip
     assert [line.get_color() for line in raw] == [line.get_color() for line in smooth] == list(legend.values())
     assert len(set(legend.values())) == 2 and list(legend) == ["chaser", "escapee"]
+
+
+def test_target_actor_off_takes_the_current_actor_and_grad_clipping_bounds_each_step(tmp_path):
+    tr = _trainer(tmp_path, algo="maddpg", target_actor=False)
+    learner = tr.state.learner
+    nets = learner.nets["chaser_0"]
+    with torch.no_grad():  # the current actor and its target now differ
+        nets.actor[-2].bias.fill_(0.5)
+    obs = torch.randn(16, learner.dims["obs_chaser_0"])
+    assert torch.equal(learner.target_actions("chaser_0", obs), nets.actor(obs).clamp(-1, 1))
+    assert not torch.equal(nets.actor(obs), nets.actor_target(obs))
+    tr.close()
+
+    def moved(max_grad_norm, name):
+        t = MATD3Trainer("maddpg", config_for("maddpg", **FAST, max_grad_norm=max_grad_norm), tmp_path / name)
+        learner = t.state.learner
+        batch = _batch(t, 64)
+        batch["state"] = batch["state"][:, : learner.dims["state"]]
+        for a in ("chaser_0", "escapee_0"):
+            batch[f"obs_{a}"] = torch.randn(64, learner.dims[f"obs_{a}"])
+            batch[f"act_{a}"] = torch.zeros(64, learner.dims[f"act_{a}"])
+            batch[f"rew_{a}"] = torch.full((64, 1), 100.0)  # a large TD error: large gradients
+        before = [p.detach().clone() for p in learner.nets["chaser_0"].critics.parameters()]
+        learner.update(batch)
+        t.close()
+        return max((p.detach() - b).abs().max().item() for p, b in
+                   zip(learner.nets["chaser_0"].critics.parameters(), before))  # fmt: skip
+
+    # Adam's first step is about lr whatever the gradient's size; a gradient clipped to 1e-12 falls
+    # below Adam's eps (1e-8), so that the step all but vanishes
+    assert moved(0.0, "free") == pytest.approx(1e-3, rel=0.05)
+    assert moved(1e-12, "clipped") < 1e-6

@@ -90,7 +90,9 @@ class MATD3:
 
     def target_actions(self, agent: str, next_obs: torch.Tensor, noise: torch.Tensor | None = None) -> torch.Tensor:
         """``clip(mu'(o') + clip(eps, -c, c), -1, 1)``; eps ~ N(0, target_noise^2) unless given."""
-        a = self.nets[agent].actor_target(next_obs)
+        nets = self.nets[agent]
+        # target_actor=False: the current actor, as TorchRL's DDPGLoss does by default (delay_actor=False)
+        a = (nets.actor_target if self.cfg.target_actor else nets.actor)(next_obs)
         if self.cfg.target_noise > 0:
             if noise is None:
                 noise = torch.randn_like(a) * self.cfg.target_noise
@@ -128,6 +130,8 @@ class MATD3:
             critic_loss = cast(torch.Tensor, sum(((c(x) - y) ** 2).mean() for c in nets.critics))
             nets.critic_opt.zero_grad()
             critic_loss.backward()
+            if cfg.max_grad_norm > 0:
+                nn.utils.clip_grad_norm_(nets.critics.parameters(), cfg.max_grad_norm)
             nets.critic_opt.step()
             stats[f"losses/critic_{agent}"] = float(critic_loss.detach())
             if self.updates % cfg.policy_delay == 0:
@@ -137,6 +141,8 @@ class MATD3:
                 actor_loss = -nets.critics[0](xa).mean()
                 nets.actor_opt.zero_grad()
                 actor_loss.backward()
+                if cfg.max_grad_norm > 0:
+                    nn.utils.clip_grad_norm_(nets.actor.parameters(), cfg.max_grad_norm)
                 nets.actor_opt.step()
                 stats[f"losses/actor_{agent}"] = float(actor_loss.detach())
                 with torch.no_grad():

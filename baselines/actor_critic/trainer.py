@@ -73,6 +73,10 @@ class MATD3Config(EnvConfig):
     n_critics: int = option(2, "critics per agent (MATD3 2, MADDPG 1)")
     target_noise: float = option(0.2, "target-policy smoothing noise std (MADDPG 0)")
     target_noise_clip: float = option(0.5, "clip of the smoothing noise")
+    max_grad_norm: float = option(0.0, "clip each network's gradient norm to this before a step (0: off; BenchMARL: 5)")
+    target_actor: bool = option(
+        True, "TD targets from the target actor (MADDPG / MATD3 as published); False: the current one (TorchRL's DDPG)"
+    )
     policy_delay: int = option(2, "critic updates per actor / target update (MADDPG 1)")
     eval_every: int = option(10, "evaluate the deterministic actors every this many episodes")
     checkpoint_seconds: float = option(30.0, "checkpoint when this long has passed since the last one (and at the end)")
@@ -91,7 +95,7 @@ class MATD3Config(EnvConfig):
         self.check_minimums(
             {"total_steps": 0, "episodes": 0, "num_envs": 0, "hidden": 1, "batch_size": 1, "buffer_size": 1,
              "learning_starts": 0, "updates_per_step": 0, "n_critics": 1, "policy_delay": 1, "eval_every": 1,
-             "eval_episodes": 1, "max_seconds": 0, "checkpoint_seconds": 0},
+             "eval_episodes": 1, "max_seconds": 0, "checkpoint_seconds": 0, "max_grad_norm": 0},
             positive=("actor_lr", "critic_lr", "tau"),
         )  # fmt: skip
         if self.mode not in MODES:
