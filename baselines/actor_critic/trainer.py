@@ -128,7 +128,7 @@ class MATD3State:
     algo: str = ""  # which trainer wrote it (checked on resume)
 
     def to_tree(self) -> dict[str, Any]:
-        """Plain data for :mod:`.checkpoint_format`: the learner's tensors as ``torch.save`` bytes
+        """Plain data for :mod:`..common.checkpoint_format`: the learner's tensors as ``torch.save`` bytes
         (read back with ``weights_only=True``), the buffer's arrays, the generators' states."""
         return {"learner": np.frombuffer(self.learner.state_bytes(), dtype=np.uint8), "buffer": self.buffer.to_tree(),
                 "rng": self.rng.bit_generator.state, "torch_rng": self.torch_rng.numpy(), "episode": self.episode,

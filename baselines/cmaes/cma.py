@@ -175,7 +175,7 @@ def _write_leaf(root: Any, path: list[str], value: object) -> None:
 
 
 def cmaes_to_tree(cma_es: CMAES) -> dict:
-    """``cma_es`` as plain data (:mod:`.checkpoint_format`): its constructor arguments, every numeric
+    """``cma_es`` as plain data (:mod:`..common.checkpoint_format`): its constructor arguments, every numeric
     leaf of pycma's state, its generator's state and a pending ``ask``."""
     leaves: list = []
     _numeric_leaves(cma_es.es, [], leaves, set())

@@ -18,7 +18,7 @@ A candidate's fitness is its mean return over ``chase_rollouts`` rollouts; every
 iteration meets the same (seed, adversary) pairs (common random numbers), which keeps the ranking
 stable. The whole trainer state (pycma objects with their generators, our generator, the
 ensemble, the logs) is written atomically after every iteration as plain data
-(:mod:`.checkpoint_format`: arrays and JSON, nothing unpickled), so ``resume=True`` continues a
+(:mod:`..common.checkpoint_format`: arrays and JSON, nothing unpickled), so ``resume=True`` continues a
 killed run exactly: the resumed run's numbers equal an uninterrupted run's.
 """
 
@@ -100,7 +100,7 @@ class TrainState:
     opponent_catch: dict[str, float] = field(default_factory=dict)  # pfsp: latest catch rate per adversary
 
     def to_tree(self) -> dict[str, Any]:
-        """The state as plain data for :mod:`.checkpoint_format` (no object is pickled)."""
+        """The state as plain data for :mod:`..common.checkpoint_format` (no object is pickled)."""
         rms = self.obs_rms
         return {
             "rng": self.rng.bit_generator.state, "chaser_params": self.chaser_params, "stage": self.stage,
