@@ -128,28 +128,30 @@ class MATD3:
             x = torch.cat([batch["state"], batch[f"act_{CHASER}"], batch[f"act_{ESCAPEE}"]], dim=1)
             # one critic (MADDPG) or two (MATD3); sum() starts from the int 0, hence the cast
             critic_loss = cast(torch.Tensor, sum(((c(x) - y) ** 2).mean() for c in nets.critics))
-            nets.critic_opt.zero_grad()
-            critic_loss.backward()
-            if cfg.max_grad_norm > 0:
-                nn.utils.clip_grad_norm_(nets.critics.parameters(), cfg.max_grad_norm)
-            nets.critic_opt.step()
+            _descend(nets.critic_opt, critic_loss, nets.critics, cfg.max_grad_norm)
             stats[f"losses/critic_{agent}"] = float(critic_loss.detach())
             if self.updates % cfg.policy_delay == 0:
                 acts = {a: batch[f"act_{a}"] for a in AGENTS}
                 acts[agent] = nets.actor(batch[f"obs_{agent}"])
                 xa = torch.cat([batch["state"], acts[CHASER], acts[ESCAPEE]], dim=1)
                 actor_loss = -nets.critics[0](xa).mean()
-                nets.actor_opt.zero_grad()
-                actor_loss.backward()
-                if cfg.max_grad_norm > 0:
-                    nn.utils.clip_grad_norm_(nets.actor.parameters(), cfg.max_grad_norm)
-                nets.actor_opt.step()
+                _descend(nets.actor_opt, actor_loss, nets.actor, cfg.max_grad_norm)
                 stats[f"losses/actor_{agent}"] = float(actor_loss.detach())
                 with torch.no_grad():
                     for net, target in ((nets.actor, nets.actor_target), (nets.critics, nets.critic_targets)):
                         for p, tp in zip(net.parameters(), target.parameters()):
                             tp.mul_(1.0 - cfg.tau).add_(p, alpha=cfg.tau)
         return stats
+
+
+def _descend(optimizer: torch.optim.Optimizer, loss: torch.Tensor, net: nn.Module, max_grad_norm: float) -> None:
+    """One gradient step of ``net`` on ``loss``, its gradient norm clipped first when
+    ``max_grad_norm`` > 0."""
+    optimizer.zero_grad()
+    loss.backward()
+    if max_grad_norm > 0:
+        nn.utils.clip_grad_norm_(net.parameters(), max_grad_norm)
+    optimizer.step()
 
 
 class NoisyActor:
