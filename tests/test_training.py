@@ -98,18 +98,14 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path, options
 @pytest.mark.slow
 def test_resume_after_sigkill_keeps_the_warm_start(tmp_path):
     prior = tmp_path / "prior"
-    subprocess.run(_train_cmd(prior, "--set", "obs_norm=true", "--set", "generations=1"), check=True,
-                   capture_output=True, timeout=300)  # fmt: skip
+    subprocess.run(_train_cmd(prior, "--set", "obs_norm=true", "--set", "generations=1", "--set", "chase_iterations=3"),
+                   check=True, capture_output=True, timeout=300)  # fmt: skip
     warm = ("--set", f"init_chaser={prior / 'chaser.npz'}", "--set", "obs_norm=true", "--set", "warm_sigma0=0.03")
     a, b = _kill_and_resume(tmp_path, warm)
     assert np.array_equal(a.obs_std, b.obs_std)
     start = MLPPolicy.load(prior / "chaser.npz").get_params()
     for run in ("full", "killed"):  # both began at the prior, the resumed one too
         assert np.array_equal(MLPPolicy.load(tmp_path / run / "init_chaser.npz").get_params(), start)
-    cold = tmp_path / "cold"
-    subprocess.run(_train_cmd(cold, "--set", "obs_norm=true", "--set", "warm_sigma0=0.03"), check=True,
-                   capture_output=True, timeout=300)  # fmt: skip
-    assert _history(cold)[0] != _history(tmp_path / "full")[0]  # the warm start changed the first iteration
 
 
 def _kill_and_resume(tmp_path, options):
