@@ -138,16 +138,19 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 def export(out: str, dest: str, command: str, machine: str, manifest: str = "docs/results/manifest.json") -> None:
     """Copy the runs' chasers, their metrics and the results tables into ``dest``; list the chasers
-    in ``manifest`` (an entry per path, replaced if present)."""
+    in ``manifest`` (``tools/export_results.py``'s update: an entry per path, replaced if present)."""
     import shutil
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from export_results import add_to_manifest
 
     src, target = Path(out), Path(dest)
     target.mkdir(parents=True, exist_ok=True)
     for name in ("results.json", "results.md", "results_both.json", "results_both.md"):
         if (src / name).exists():
             shutil.copy2(src / name, target / name)
-    book = json.loads(Path(manifest).read_text())
-    entries = {e["path"]: e for e in book["policies"]}
+    entries = []
     for done in sorted(src.glob("*/protocol_result.json")):
         row, run = json.loads(done.read_text()), done.parent
         (target / run.name).mkdir(exist_ok=True)
@@ -155,13 +158,12 @@ def export(out: str, dest: str, command: str, machine: str, manifest: str = "doc
             shutil.copy2(run / name, target / run.name / name)
         path = str(target / run.name / "chaser.npz")
         who = "the chaser alone, against flee" if row.get("task", "chaser") == "chaser" else "both agents learning"
-        entries[path] = {"name": f"fall protocol {row['protocol']}, {row['algo']}, seed {row['seed']} ({who})",
-                         "path": path, "role": "chaser", "robot": "agile", "trainer": row["algo"],
-                         "preset": f"defaults + benchmarks/marl_fall_protocol.py PROTOCOLS[{row['protocol']!r}]",
-                         "command": command, "env_steps": row["env_steps"], "updates": row["updates"],
-                         "wall_clock_s": row["seconds"], "machine": machine}  # fmt: skip
-    book["policies"] = list(entries.values())
-    Path(manifest).write_text(json.dumps(book, indent=1) + "\n")
+        entries.append({"name": f"fall protocol {row['protocol']}, {row['algo']}, seed {row['seed']} ({who})",
+                        "path": path, "role": "chaser", "robot": "agile", "trainer": row["algo"],
+                        "preset": f"defaults + benchmarks/marl_fall_protocol.py PROTOCOLS[{row['protocol']!r}]",
+                        "command": command, "env_steps": row["env_steps"], "updates": row["updates"],
+                        "wall_clock_s": row["seconds"], "machine": machine})  # fmt: skip
+    add_to_manifest(entries, manifest)
 
 
 def main() -> None:
