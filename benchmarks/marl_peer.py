@@ -286,9 +286,9 @@ def report(out: str, tasks: list[str]) -> str:
         who = "the chaser alone learns, against `flee`" if task == "chaser" else "both agents learn"
         lines += [f"### Agile chaser, {who}", "",
                   "| implementation | seeds | catch % (20 s) [95 % CI] | fall % (20 s) [95 % CI] | catch % (4 s) | "
-                  "fall % (4 s) | late catch % [95 % CI] | late fall % | env steps | updates | s / run "
-                  "| per seed (catch % / fall %) |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+                  "fall % (4 s) | late catch % [95 % CI] | late fall % | length (20 s) | env steps | updates "
+                  "| s / run | per seed (catch % / fall %) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
         for impl, colour in zip((*IMPLEMENTATIONS, "ours_bm"), ("tab:blue", "tab:orange", "tab:green")):
             rs = sorted((r for r in rows if r["impl"] == impl and r["task"] == task), key=lambda r: r["seed"])
             if not rs:
@@ -302,7 +302,8 @@ def report(out: str, tasks: list[str]) -> str:
                 f"{f[0]:.1f} [{f[1]:.1f}, {f[2]:.1f}] | "
                 f"{np.mean([r['catch_rate_4s'] for r in rs]):.1f} | {np.mean([r['fall_rate_4s'] for r in rs]):.1f} | "
                 f"{lc[0]:.1f} [{lc[1]:.1f}, {lc[2]:.1f}] | {np.mean([late(cv, 'fall_rate') for cv in curves]):.1f} | "
-                f"{np.mean([r['env_steps'] for r in rs]):.0f} | {np.mean([r['updates'] for r in rs]):.0f} | "
+                f"{np.mean([r['mean_length'] for r in rs]):.0f} | {np.mean([r['env_steps'] for r in rs]):.0f} | "
+                f"{np.mean([r['updates'] for r in rs]):.0f} | "
                 f"{np.mean([r['seconds'] for r in rs]):.0f} | {per_seed} |"
             )
             # the i-th test of every run is at about i x CURVE_EVERY env steps (where a batch or a
