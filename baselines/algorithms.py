@@ -60,7 +60,8 @@ class AlgorithmSpec:
         return self.trainer_class()(self.name, config, run_dir, resume=resume)
 
 
-#: ``cmaes-straight`` (not in the paper): the top-speed test's chaser (scenarios.Straight)
+#: not in the paper: ``cmaes-straight``, the top-speed test's chaser (scenarios.Straight), and
+#: ``cmaes-turn``, the Laikago locomotion prior's (scenarios.Turn)
 CMAES_ALGORITHMS = (
     "cmaes-adversarial",
     "cmaes-single",
@@ -68,6 +69,7 @@ CMAES_ALGORITHMS = (
     "cmaes-circular",
     "cmaes-zigzag",
     "cmaes-straight",
+    "cmaes-turn",
 )
 ACTOR_CRITIC_ALGORITHMS = ("maddpg", "matd3")
 SB3_ALGORITHMS = ("sb3-ppo", "sb3-sac")

@@ -90,10 +90,10 @@ def test_the_agile_chaser_observes_and_acts_as_the_unicycle():
         AgileConfig(tip_lateral_accel=0.0)
 
 
-# ``straight``: ``cone``'s code paths (tests/test_batched.py)
+# ``straight``, ``turn``: ``cone``'s code paths (tests/test_batched.py)
 @pytest.mark.parametrize(
     ("scenario", "mode"),
-    [*((s, "chase") for s in sorted(set(SCENARIOS) - {"straight"})), ("cone", "escape"), ("learned", "escape")],
+    [*((s, "chase") for s in sorted(set(SCENARIOS) - {"straight", "turn"})), ("cone", "escape"), ("learned", "escape")],
 )
 def test_agile_batch_equals_single_env_with_falls(scenario, mode):
     rng = np.random.default_rng(3)

@@ -10,7 +10,8 @@ import chase_escape
 from chase_escape.core.scenarios import SCENARIOS
 from chase_escape.robots import CHASERS
 
-CASES = [(c, s) for c in sorted(CHASERS) for s in sorted(SCENARIOS)]
+# ``straight`` and ``turn`` are ``Cone``s with other radii and angles: ``cone``'s code paths
+CASES = [(c, s) for c in sorted(CHASERS) for s in sorted(set(SCENARIOS) - {"straight", "turn"})]
 
 
 @pytest.mark.parametrize("chaser,scenario", CASES)

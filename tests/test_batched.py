@@ -48,8 +48,8 @@ def _assert_same(single, batch):
             np.testing.assert_allclose(b.obs_stats[2], a.obs_stats[2], atol=RETURN_TOLERANCE)
 
 
-# ``straight`` is a ``Cone`` placed 50 m ahead (the same code paths as ``cone``, with no catch)
-@pytest.mark.parametrize("scenario", [*sorted(set(SCENARIOS) - {"straight"}), "learned-gains"])
+# ``straight`` and ``turn`` are ``Cone``s with other radii and angles (the same code paths as ``cone``)
+@pytest.mark.parametrize("scenario", [*sorted(set(SCENARIOS) - {"straight", "turn"}), "learned-gains"])
 def test_batch_equals_single_env_episode_by_episode(scenario):
     rng = np.random.default_rng(1)
     kw = {"chaser": "unicycle", "scenario": scenario, "max_steps": 1500 if scenario == "sine" else 1000}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from chase_escape.core.geometry import Pose2D, planar_to_local
-from chase_escape.core.scenarios import Circular, Cone, Sine, StaticZigzag, Straight, Zigzag, scenario_config
+from chase_escape.core.scenarios import Circular, Cone, Sine, StaticZigzag, Straight, Turn, Zigzag, scenario_config
 
 
 def _bearings(cfg, chaser, n=500):
@@ -44,6 +44,13 @@ def test_straight_places_the_target_50_m_dead_ahead_so_the_reward_is_forward_spe
     _, rewards, _, _, infos = env.step(full_speed)
     # the progress term of Eq. 1 at heading error 0: the distance run in one step
     assert rewards["chaser_0"] == pytest.approx(infos["chaser_0"]["chaser_speed"] * env.dt, rel=1e-6)
+
+
+def test_turn_places_far_targets_on_both_sides_within_90_deg():
+    rb = _bearings(Turn(), Pose2D(-2.0, 4.0, -1.2))
+    assert rb[:, 0].min() >= 5.0 and rb[:, 0].max() <= 8.0
+    assert np.abs(rb[:, 1]).max() <= 90.0
+    assert (rb[:, 1] > 80.0).any() and (rb[:, 1] < -80.0).any()
 
 
 def test_zigzag_vertices_alternate_sides_and_advance():

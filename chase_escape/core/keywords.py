@@ -36,7 +36,7 @@ class GameKeywords:
     Args:
         chaser: ``"laikago"``, ``"unicycle"``, ``"agile"`` or a robot config (``LaikagoConfig`` /
             ``UnicycleConfig`` / ``AgileConfig``); resolved by the env, which builds the robot.
-        scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"straight"``, ``"zigzag"``,
+        scenario: ``"static_zigzag"``, ``"cone"``, ``"circular"``, ``"straight"``, ``"turn"``, ``"zigzag"``,
             ``"sine"``, ``"learned"``, ``"unseen"`` or a scenario config (:mod:`chase_escape.core.scenarios`).
         mode: ``"chase"`` (a fall ends the episode) or ``"escape"`` (only the time limit does).
         max_steps: episode length in **env steps**; ``None`` takes the scenario's (2000, sine 10000).

@@ -13,6 +13,8 @@ name               placement                                                    
                    current heading
 ``circular``       r in [2, 3] m, bearing in [-180, 180) deg                    still       2000
 ``straight``       50 m straight ahead (not in the paper: the top-speed test)    still       2000
+``turn``           r in [5, 8] m, bearing in [-90, 90] deg (not in the paper:   still       2000
+                   the Laikago locomotion prior's task: run fast, turn at speed)
 ``zigzag``         vertices drawn at reset in the start frame: x advances       still       2000
                    U[1.5, 2.5] m per vertex, y alternates sides at U[1, 2] m
 ``sine``           starts 2 m ahead; moves at 2 m/s along y = A sin(w (x - 2)),  scripted    10000
@@ -163,6 +165,19 @@ class Straight(Cone):
 
 
 @dataclass(frozen=True)
+class Turn(Cone):
+    """Still targets 5-8 m away at bearings within +-90 deg of the chaser's heading, re-placed on
+    every catch (not in the paper): the task of the Laikago's locomotion prior. Farther than the
+    cone's, so that a chaser is paid to run fast, and wide, so that it turns at speed after every
+    catch; near enough that a 2 m/s runner catches two or three in a 6-s episode."""
+
+    name: ClassVar[str] = "turn"
+    min_radius: float = 5.0
+    max_radius: float = 8.0
+    half_angle_deg: float = 90.0
+
+
+@dataclass(frozen=True)
 class Learned(Cone):
     """Cone placement; the escapee agent's twist actions drive the dot-bot."""
 
@@ -226,7 +241,7 @@ class Sine:
 
 ScenarioConfig = Union[Cone, Zigzag, Sine]
 SCENARIOS: dict[str, type[ScenarioConfig]] = {
-    cls.name: cls for cls in (StaticZigzag, Cone, Circular, Straight, Zigzag, Sine, Learned, Unseen)
+    cls.name: cls for cls in (StaticZigzag, Cone, Circular, Straight, Turn, Zigzag, Sine, Learned, Unseen)
 }
 
 
