@@ -10,6 +10,7 @@ import pytest
 
 from chase_escape import MLPPolicy, rollout
 from chase_escape.core.records import EpisodeSpec
+from chase_escape.core.rewards import CHASER_TERMS, ESCAPEE_TERMS
 from chase_escape.core.scenarios import SCENARIOS
 from chase_escape.envs.batched import BatchedGame, BatchedParallelEnv
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
@@ -159,6 +160,25 @@ def test_batched_parallel_env_rows_are_single_env_episodes():
     assert trunc["chaser_0"].all() and not term["chaser_0"].any() and not infos["chaser_0"]["active"].any()
     with pytest.raises(RuntimeError, match="every episode of the batch is over"):
         benv.step(acts)
+
+
+@pytest.mark.parametrize("chaser", ["unicycle", "agile"])
+def test_batched_infos_have_the_single_envs_keys_and_values(chaser):
+    kw = {"chaser": chaser, "scenario": "learned", "max_steps": 60}
+    benv, single = BatchedParallelEnv(2, **kw), ChaseEscapeEnv(**kw)
+    benv.reset(seed=[3, 4])
+    single.reset(seed=3)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        acts = {"chaser_0": rng.uniform(-1, 1, (2, 2)), "escapee_0": rng.uniform(-1, 1, (2, 2))}
+        *_, infos = benv.step(acts)
+        *_, s_infos = single.step({a: acts[a][0] for a in acts})
+        batch, one = infos["escapee_0"], s_infos["escapee_0"]
+        assert set(batch) - {"active"} == set(one) - {*CHASER_TERMS, *ESCAPEE_TERMS}
+        for key in set(batch) - {"active"}:
+            np.testing.assert_allclose(np.asarray(batch[key][0], dtype=float), np.asarray(one[key], dtype=float),
+                                       atol=RETURN_TOLERANCE, err_msg=key)  # fmt: skip
+    single.close()
 
 
 def test_batched_api_bad_input_gets_the_single_envs_errors_and_stays_usable():

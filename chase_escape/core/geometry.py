@@ -16,8 +16,9 @@ from typing import Any, NamedTuple
 
 #: numpy's names for what the shared formulas call, on Python floats
 SCALAR: Any = SimpleNamespace(cos=math.cos, sin=math.sin, exp=math.exp, sqrt=math.sqrt, arctan=math.atan,
-                             arctan2=math.atan2, minimum=min, maximum=max,
-                             where=lambda condition, a, b: a if condition else b)  # fmt: skip
+                             arctan2=math.atan2, hypot=math.hypot, minimum=min, maximum=max,
+                             where=lambda condition, a, b: a if condition else b,
+                             logical_and=lambda a, b: bool(a and b), logical_not=lambda a: not a)  # fmt: skip
 
 
 class Pose2D(NamedTuple):
@@ -37,6 +38,17 @@ def unicycle_advance(x: Any, y: Any, yaw: Any, v: Any, omega: Any, dt: float, xp
     """One explicit-Euler step of the unicycle model (the paper's dot-bot equations), on floats
     (``xp=SCALAR``) or arrays (``xp=numpy``): the new ``(x, y, yaw)``."""
     return x + v * xp.cos(yaw) * dt, y + v * xp.sin(yaw) * dt, wrap_angle(yaw + omega * dt)
+
+
+def target_distance(x: Any, y: Any, target_x: Any, target_y: Any, xp: Any = SCALAR) -> Any:
+    """Horizontal distance from ``(x, y)`` to the target (the game's ``d_t``), on floats or arrays."""
+    return xp.hypot(target_x - x, target_y - y)
+
+
+def heading_error(x: Any, y: Any, yaw: Any, target_x: Any, target_y: Any, xp: Any = SCALAR) -> Any:
+    """theta: the angle from the heading ``yaw`` at ``(x, y)`` to the direction of the target, in
+    ``[-pi, pi)`` (Eq. 1's heading error), on floats or arrays."""
+    return wrap_angle(xp.arctan2(target_y - y, target_x - x) - yaw)
 
 
 def yaw_from_quaternion(q: tuple[float, float, float, float]) -> float:

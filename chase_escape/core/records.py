@@ -21,6 +21,19 @@ AGENTS = (CHASER, ESCAPEE)
 ESCAPEE_TIMEOUT = 10.0
 
 
+def step_info(distance: Any, heading_error: Any, chaser_speed: Any, caught: Any, catches: Any, fell: Any,
+              escaped: Any, d_min: Any, step: Any, chaser_pose: Any, escapee_pose: Any, physics_error: Any,
+              ) -> dict[str, Any]:  # fmt: skip
+    """The facts every agent's step ``info`` carries (reward terms apart), the one set of keys of
+    the single env (floats, poses as ``Pose2D``) and the batched game (arrays, one row per episode;
+    poses ``(N, 3)``): ``distance`` and ``heading_error`` before any re-placement, the chaser's
+    speed, this step's catch, the catches so far, ``fell`` (down, sticky), ``escaped``, the
+    episode's ``d_min``, the step count, both poses and whether the physics blew up."""
+    return {"distance": distance, "heading_error": heading_error, "chaser_speed": chaser_speed, "caught": caught,
+            "catches": catches, "fell": fell, "escaped": escaped, "d_min": d_min, "step": step,
+            "chaser_pose": chaser_pose, "escapee_pose": escapee_pose, "physics_error": physics_error}  # fmt: skip
+
+
 @dataclass(frozen=True)
 class EpisodeSpec:
     """One episode: the two policies (any spec :mod:`chase_escape.policies.actors` resolves), the env seed,

@@ -16,8 +16,13 @@ Per step, in this order (the first reason that applies is the episode's):
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike
+
+from chase_escape.core.geometry import SCALAR
+from chase_escape.core.rewards import chaser_reward, escapee_reward
 
 FELL, CAUGHT, ESCAPED, TIME_LIMIT = "chaser fell", "escapee caught", "escapee escaped", "time limit"
 
@@ -59,6 +64,23 @@ def end_of_step(fell: ArrayLike, caught: ArrayLike, distance: ArrayLike, steps: 
     return reasons, escaped
 
 
+def score_step(keywords: Any, d_prev: Any, d: Any, heading_error: Any, d_min: Any, pose_deviation: Any,
+               first_fall: Any, steps: Any, dt: float, xp: Any = SCALAR) -> tuple[Any, ...]:  # fmt: skip
+    """One step's catch test (``d_t <= d_min``) and both agents' rewards (Eq. 1 with the fall term
+    of :func:`fall_cost`; "Learn to Escape"), for the game's ``keywords``
+    (:class:`chase_escape.core.keywords.GameKeywords`): ``(caught, chaser reward, its terms,
+    escapee reward, its terms)``; the single env's floats (``xp=SCALAR``) or the batched game's
+    arrays (``xp=numpy``)."""
+    caught = d <= d_min
+    cost = fall_cost(keywords.fall_penalty, keywords.fall_time_penalty, keywords.mode, keywords.episode_steps,
+                     steps, dt)  # fmt: skip
+    r_chaser, chaser_terms = chaser_reward(d_prev, d, heading_error, caught, pose_deviation,
+                                           keywords.catch_bonus, keywords.pose_weight, first_fall, cost,
+                                           keywords.progress_discount, xp)  # fmt: skip
+    r_escapee, escapee_terms = escapee_reward(d_prev, d)
+    return caught, r_chaser, chaser_terms, r_escapee, escapee_terms
+
+
 def fall_cost(fall_penalty: float, fall_time_penalty: float, mode: str, max_steps: int, steps, dt: float):
     """What a first fall costs the chaser: ``fall_penalty``, plus in ``chase`` mode
     ``fall_time_penalty`` per second of episode the fall cuts short (not in the paper: both 0)."""
@@ -67,4 +89,4 @@ def fall_cost(fall_penalty: float, fall_time_penalty: float, mode: str, max_step
     return fall_penalty
 
 
-__all__ = ["CAUGHT", "ESCAPED", "FELL", "TIME_LIMIT", "end_of_step", "end_reason", "fall_cost"]
+__all__ = ["CAUGHT", "ESCAPED", "FELL", "TIME_LIMIT", "end_of_step", "end_reason", "fall_cost", "score_step"]

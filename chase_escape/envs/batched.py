@@ -9,10 +9,17 @@ Placements stay per episode: episode ``i`` keeps its own ``numpy.random.Generato
 ``seeds[i]`` and its own scenario plan, and draws only at reset and at its catches, so episode
 ``i`` of a batch is the episode the single env plays with seed ``seeds[i]``.
 
-The arithmetic is the single env's, operation for operation, but evaluated by numpy's vector
-kernels (``exp``, ``sin``, ``cos``, ``atan2``), which may round the last bit differently from the
-scalar ``math`` functions the single env uses, and batched matrix products sum in another order
-than one matrix-vector product. So returns agree to about 1e-12, not bit for bit; catches,
+Every rule and formula is the single env's own function, called on arrays: the kinematics
+(``robots.agile.agile_step``, ``robots.unicycle.commanded_twist``, ``robots.dotbot.dotbot_twist``),
+distance and heading error (``core.geometry``), the catch test and both rewards
+(``core.rules.score_step``), the end rules (``core.rules.end_of_step``), the observation layout
+(``robots.unicycle.kinematic_observation``) and the info keys (``core.records.step_info``); what is
+the batch's own is the masking of finished rows and the per-row placement draws. The arithmetic
+is thus the single env's, operation for operation, but evaluated by numpy's vector kernels,
+which may round the last bit differently from the scalar ``math`` functions the single env uses
+(measured on the 2-core machine: ``hypot`` in about 0.5 % of calls, Python's being its own
+algorithm; ``sin``, ``cos``, ``exp`` and ``atan2`` agreed on 10^5 draws), and batched matrix
+products sum in another order than one matrix-vector product. So returns agree to about 1e-12, not bit for bit; catches,
 outcomes and lengths agree exactly (tested on every scenario in ``tests/test_batched.py``).
 
 :func:`chase_escape.runtime.batched_rollout.rollout_batch` runs whole episodes with batched policies; the
@@ -22,7 +29,6 @@ PettingZoo-style API over the batch (dicts of arrays, one row per episode); see 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any, cast
 
@@ -30,15 +36,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from chase_escape.core import rules
-from chase_escape.core.geometry import Pose2D, planar_offset, unicycle_advance, wrap_angle, yaw_frame_vector
+from chase_escape.core.geometry import Pose2D, heading_error, planar_offset, target_distance, unicycle_advance
 from chase_escape.core.keywords import GAME_KEYWORDS, GameKeywords
-from chase_escape.core.records import CHASER, ESCAPEE
-from chase_escape.core.rewards import chaser_reward, escapee_reward
+from chase_escape.core.records import CHASER, ESCAPEE, step_info
 from chase_escape.core.scenarios import Sine, SinePlan, sine_advance, sine_pose
 from chase_escape.envs.bounds import observation_bounds
 from chase_escape.robots import KINEMATIC_CHASERS, AgileConfig, KinematicConfig, chaser_config, dotbot_config
-from chase_escape.robots.agile import bounded_twist, tips_over
-from chase_escape.robots.unicycle import commanded_twist
+from chase_escape.robots.agile import agile_step
+from chase_escape.robots.dotbot import dotbot_twist
+from chase_escape.robots.unicycle import commanded_twist, kinematic_observation
 from chase_escape.robots.world import SIM_TIMESTEP
 
 
@@ -144,7 +150,7 @@ class BatchedGame:
         self.fall_step[rows] = -1
         for i in rows:
             self.end_reason[i] = None
-        self.d_prev[rows] = np.hypot(self.ex[rows] - self.cx[rows], self.ey[rows] - self.cy[rows])
+        self.d_prev[rows] = target_distance(self.cx[rows], self.cy[rows], self.ex[rows], self.ey[rows], np)
         self.distance[rows] = self.d_prev[rows]
         self.heading_error[rows] = self._heading_error()[rows]
 
@@ -156,6 +162,7 @@ class BatchedGame:
         act = self.active.copy()  # the episodes this step advances (self.active changes below)
         everyone = bool(act.all())  # the common case: no np.where needed to freeze finished rows
         c = cast(KinematicConfig, self.chaser_config)  # __init__ refuses the other chasers
+        agile = cast(AgileConfig, self.chaser_config)
         v_cmd, omega_cmd = commanded_twist(c, a)
         if not everyone:
             v_cmd, omega_cmd = np.where(act, v_cmd, self.v), np.where(act, omega_cmd, self.omega)
@@ -163,12 +170,13 @@ class BatchedGame:
         acts = self.scenario.escapee_acts
         if acts:
             ea = np.asarray(escapee_actions, dtype=np.float64)
-            ev, ew = self.escapee_config.max_speed * ea[:, 0], self.escapee_config.max_turn_rate * ea[:, 1]
+            ev, ew = dotbot_twist(self.escapee_config, ea[:, 0], ea[:, 1])
         dt = SIM_TIMESTEP
         cx, cy, cyaw, ex, ey, eyaw = self.cx, self.cy, self.cyaw, self.ex, self.ey, self.eyaw
         for _ in range(self.action_repeat):
-            if self.agile:  # robots.agile.Agile.sim_step on arrays
-                v, omega, fallen, moving = self._agile_twist(v, omega, v_cmd, omega_cmd, fallen, act, dt)
+            if self.agile:  # robots.agile.Agile.sim_step on arrays; finished rows stand still
+                v, omega, tips, moving = agile_step(v, omega, v_cmd, omega_cmd, fallen | ~act, agile, dt, np)
+                fallen = fallen | tips
                 nx, ny, nyaw = unicycle_advance(cx, cy, cyaw, v, omega, dt, np)
                 cx, cy, cyaw = np.where(moving, nx, cx), np.where(moving, ny, cy), np.where(moving, nyaw, cyaw)
             else:
@@ -191,17 +199,13 @@ class BatchedGame:
         if self.agile:
             self.fall_step = np.where(first_fall, self.steps, self.fall_step)
 
-        d = np.hypot(self.ex - self.cx, self.ey - self.cy)
+        d = target_distance(self.cx, self.cy, self.ex, self.ey, np)
         heading_error = self._heading_error()
-        caught = d <= self.d_min
-        if not everyone:
-            caught &= act
-        fall_cost = rules.fall_cost(self.fall_penalty, self.fall_time_penalty, self.mode, self.max_steps, self.steps,
-                                    self.dt)  # fmt: skip
         # a kinematic chaser has no reference pose: the pose term's deviation is 0
-        r_chaser, _ = chaser_reward(self.d_prev, d, heading_error, caught, 0.0, self.catch_bonus, self.pose_weight,
-                                    first_fall, fall_cost, self.progress_discount, np)  # fmt: skip
-        r_escapee, _ = escapee_reward(self.d_prev, d)
+        caught, r_chaser, _, r_escapee, _ = rules.score_step(self.keywords, self.d_prev, d, heading_error, self.d_min,
+                                                             0.0, first_fall, self.steps, self.dt, np)  # fmt: skip
+        if not everyone:  # finished rows: no catch, and their rewards are 0 (below)
+            caught &= act
         d_next = d.copy()
         # the end rules on the rows this step advanced (finished rows keep their state)
         rows = np.arange(self.n) if everyone else np.flatnonzero(act)
@@ -219,7 +223,7 @@ class BatchedGame:
                 if not self.scenario.end_on_catch:
                     x, y, yaw = self.plans[i].place(Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])))
                     self.ex[i], self.ey[i], self.eyaw[i] = x, y, yaw
-                    d_next[i] = math.hypot(x - self.cx[i], y - self.cy[i])
+                    d_next[i] = target_distance(self.cx[i], self.cy[i], x, y)  # math's, as the single env's
         self.d_prev = keep(d_next, self.d_prev)
         self.distance, self.heading_error = keep(d, self.distance), keep(heading_error, self.heading_error)
         self.caught, self.escaped = keep(caught, self.caught), keep(escaped, self.escaped)
@@ -236,8 +240,8 @@ class BatchedGame:
         chaser_height = cast(KinematicConfig, self.chaser_config).height
         dx, dy, dz = self.ex - self.cx, self.ey - self.cy, self.escapee_config.height - chaser_height
         chaser = np.empty((self.n, 5), dtype=np.float32)
-        chaser[:, 0], chaser[:, 1] = self.v, self.omega
-        chaser[:, 2], chaser[:, 3], chaser[:, 4] = yaw_frame_vector(self.cyaw, dx, dy, dz, np)
+        for k, column in enumerate(kinematic_observation(self.v, self.omega, self.cyaw, dx, dy, dz)):
+            chaser[:, k] = column
         escapee = np.empty((self.n, 3), dtype=np.float32)
         escapee[:, 0], escapee[:, 1], escapee[:, 2] = planar_offset(self.ex, self.ey, self.eyaw, self.cx, self.cy,
                                                                     self.cyaw, np)  # fmt: skip
@@ -262,35 +266,23 @@ class BatchedGame:
 
     def info(self, i: int) -> dict[str, Any]:
         """Episode ``i``'s info dict, as the single env's (for escapees that read it)."""
-        return {
-            "distance": float(self.distance[i]),
-            "heading_error": float(self.heading_error[i]),
-            "chaser_speed": float(self.v[i]),
-            "caught": bool(self.caught[i]),
-            "catches": int(self.catches[i]),
-            "fell": bool(self.fallen[i]),
-            "escaped": bool(self.escaped[i]),
-            "d_min": float(self.d_min[i]),
-            "step": int(self.steps[i]),
-            "chaser_pose": Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])),
-            "escapee_pose": Pose2D(float(self.ex[i]), float(self.ey[i]), float(self.eyaw[i])),
-            "physics_error": False,
-        }
+        return step_info(float(self.distance[i]), float(self.heading_error[i]), float(self.v[i]), bool(self.caught[i]),
+                         int(self.catches[i]), bool(self.fallen[i]), bool(self.escaped[i]), float(self.d_min[i]),
+                         int(self.steps[i]), Pose2D(float(self.cx[i]), float(self.cy[i]), float(self.cyaw[i])),
+                         Pose2D(float(self.ex[i]), float(self.ey[i]), float(self.eyaw[i])), False)  # fmt: skip
 
-    def _agile_twist(self, v, omega, v_cmd, omega_cmd, fallen, act, dt):
-        """One simulation step of the agile chaser's twist: acceleration bounds, then the tip-over
-        rule (``robots.agile``); returns ``(v, omega, fallen, moving)``."""
-        c = cast(AgileConfig, self.chaser_config)
-        up = act & ~fallen
-        v_new, w_new = bounded_twist(v, omega, v_cmd, omega_cmd, c, dt, np)
-        tips = up & tips_over(v_new, w_new, c)
-        moving = up & ~tips
-        v = np.where(moving, v_new, np.where(tips, 0.0, v))
-        omega = np.where(moving, w_new, np.where(tips, 0.0, omega))
-        return v, omega, fallen | tips, moving
+    def infos(self) -> dict[str, np.ndarray]:
+        """Every episode's info as arrays, one row per episode (``step_info``'s keys; poses
+        ``(N, 3)``), plus ``active``."""
+        chaser_pose = np.stack((self.cx, self.cy, self.cyaw), axis=1)
+        escapee_pose = np.stack((self.ex, self.ey, self.eyaw), axis=1)
+        return step_info(self.distance.copy(), self.heading_error.copy(), self.v.copy(), self.caught.copy(),
+                         self.catches.copy(), self.fallen.copy(), self.escaped.copy(), self.d_min.copy(),
+                         self.steps.copy(), chaser_pose, escapee_pose, np.zeros(self.n, dtype=bool),
+                         ) | {"active": self.active.copy()}  # fmt: skip
 
     def _heading_error(self) -> np.ndarray:
-        return wrap_angle(np.arctan2(self.ey - self.cy, self.ex - self.cx) - self.cyaw)
+        return heading_error(self.cx, self.cy, self.cyaw, self.ex, self.ey, np)
 
     def _sine_move(self, dt: float, act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``scenarios.SinePlan.move`` on arrays (every episode starts at the origin facing +x)."""
@@ -395,11 +387,7 @@ class BatchedParallelEnv:
         return {a: np.minimum(np.maximum(o, self._obs_bounds[a][0]), self._obs_bounds[a][1]) for a, o in obs.items()}
 
     def _infos(self) -> dict[str, dict[str, np.ndarray]]:
-        g = self.game
-        common = {"distance": g.distance.copy(), "heading_error": g.heading_error.copy(), "chaser_speed": g.v.copy(),
-                  "caught": g.caught.copy(), "catches": g.catches.copy(), "escaped": g.escaped.copy(),
-                  "fell": g.fallen.copy(),
-                  "d_min": g.d_min.copy(), "step": g.steps.copy(), "active": g.active.copy()}  # fmt: skip
+        common = self.game.infos()
         return {CHASER: dict(common), ESCAPEE: dict(common)}
 
     def close(self) -> None:

@@ -21,9 +21,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from chase_escape.core import rules
-from chase_escape.core.geometry import Pose2D, wrap_angle
+from chase_escape.core.geometry import Pose2D, heading_error, target_distance
 from chase_escape.core.keywords import GameKeywords
-from chase_escape.core.rewards import chaser_reward, escapee_reward
+from chase_escape.core.records import step_info
 from chase_escape.core.scenarios import Plan
 from chase_escape.robots import DotBot, dotbot_config
 from chase_escape.robots.world import SIM_TIMESTEP, SPHERE, World
@@ -71,20 +71,9 @@ class GameStep(NamedTuple):
 
     def info(self) -> dict[str, Any]:
         """The per-step facts every agent's ``info`` carries (reward terms excluded)."""
-        return {
-            "distance": self.distance,
-            "heading_error": self.heading_error,
-            "chaser_speed": self.chaser_speed,
-            "caught": self.caught,
-            "catches": self.catches,
-            "fell": self.fell,
-            "escaped": self.escaped,
-            "d_min": self.d_min,
-            "step": self.step,
-            "chaser_pose": self.chaser_pose,
-            "escapee_pose": self.escapee_pose,
-            "physics_error": self.physics_error,
-        }
+        return step_info(self.distance, self.heading_error, self.chaser_speed, self.caught, self.catches, self.fell,
+                         self.escaped, self.d_min, self.step, self.chaser_pose, self.escapee_pose,
+                         self.physics_error)  # fmt: skip
 
 
 class ChaseEscapeGame:
@@ -160,17 +149,12 @@ class ChaseEscapeGame:
         pose = self.chaser.pose2d()
         d = self.distance(pose)
         heading_error = self.heading_error(pose)
-        caught = d <= self.d_min
         fell = self.chaser.fallen()
-        fall_cost = rules.fall_cost(self.fall_penalty, self.fall_time_penalty, self.mode, self.max_steps, self.steps,
-                                    self.dt)  # fmt: skip
-        r_chaser, chaser_terms = chaser_reward(
-            self._d_prev, d, heading_error, caught,
-            self.chaser.pose_deviation(q_des), self.catch_bonus, self.pose_weight,
-            fell and not self._has_fallen, fall_cost, self.progress_discount,
+        caught, r_chaser, chaser_terms, r_escapee, escapee_terms = rules.score_step(
+            self.keywords, self._d_prev, d, heading_error, self.d_min, self.chaser.pose_deviation(q_des),
+            fell and not self._has_fallen, self.steps, self.dt,
         )  # fmt: skip
         self._has_fallen = self._has_fallen or fell
-        r_escapee, escapee_terms = escapee_reward(self._d_prev, d)
         reason, escaped = rules.end_reason(fell, caught, d, self.steps, mode=self.mode,
                                            end_on_catch=self.scenario.end_on_catch,
                                            escape_distance=self.scenario.escape_distance,
@@ -214,13 +198,13 @@ class ChaseEscapeGame:
         """Horizontal distance from the chaser's base (or ``chaser``) to the escapee (m)."""
         chaser = self.chaser.pose2d() if chaser is None else chaser
         e = self.escapee.pose
-        return math.hypot(e.x - chaser.x, e.y - chaser.y)
+        return target_distance(chaser.x, chaser.y, e.x, e.y)
 
     def heading_error(self, chaser: Pose2D | None = None) -> float:
         """theta: the angle from the chaser's heading to the direction of the escapee, in [-pi, pi)."""
         chaser = self.chaser.pose2d() if chaser is None else chaser
         e = self.escapee.pose
-        return wrap_angle(math.atan2(e.y - chaser.y, e.x - chaser.x) - chaser.yaw)
+        return heading_error(chaser.x, chaser.y, chaser.yaw, e.x, e.y)
 
     def observations(self, chaser: Pose2D | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(chaser observation, escapee observation)`` of the current state."""

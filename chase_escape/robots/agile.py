@@ -70,15 +70,26 @@ def bounded_twist(v: Any, omega: Any, v_cmd: Any, omega_cmd: Any, cfg: AgileConf
             omega + xp.minimum(xp.maximum(omega_cmd - omega, -dw_max), dw_max))  # fmt: skip
 
 
-def agile_twist(v: float, omega: float, command: np.ndarray, cfg: AgileConfig, dt: float) -> tuple[float, float]:
-    """The twist after one step of ``dt`` toward ``command = (v*, omega*)`` under the acceleration bounds."""
-    return bounded_twist(v, omega, float(command[0]), float(command[1]), cfg, dt)
-
-
 def tips_over(v: Any, omega: Any, cfg: AgileConfig) -> Any:
     """The tip-over rule: lateral acceleration ``|v omega|`` strictly above the limit (on floats
     or arrays)."""
     return abs(v * omega) > cfg.tip_lateral_accel
+
+
+def agile_step(v: Any, omega: Any, v_cmd: Any, omega_cmd: Any, still: Any, cfg: AgileConfig, dt: float,
+               xp: Any = SCALAR) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+    """One simulation step of the agile chaser's twist, the one state machine of the single env
+    and the batched game: a chaser that is not ``still`` (down, or a finished batch row) moves its
+    twist toward the command under the acceleration bounds; if the new twist breaks the tip-over
+    rule it falls instead (``v = omega = 0``). Returns ``(v, omega, tips, moving)``: ``moving``
+    says the pose advances with the new twist this step. On floats or arrays."""
+    v_new, w_new = bounded_twist(v, omega, v_cmd, omega_cmd, cfg, dt, xp)
+    up = xp.logical_not(still)
+    tips = xp.logical_and(up, tips_over(v_new, w_new, cfg))
+    moving = xp.logical_and(up, xp.logical_not(tips))
+    v = xp.where(moving, v_new, xp.where(tips, 0.0, v))
+    omega = xp.where(moving, w_new, xp.where(tips, 0.0, omega))
+    return v, omega, tips, moving
 
 
 class Agile(Unicycle):
@@ -92,15 +103,11 @@ class Agile(Unicycle):
         self.has_fallen = False
 
     def sim_step(self, command: np.ndarray, dt: float) -> None:
-        if self.has_fallen:
-            return
-        v, omega = agile_twist(self.v, self.omega, command, self.config, dt)
-        if tips_over(v, omega, self.config):
-            self.has_fallen = True
-            self.v = self.omega = 0.0
-            return
-        self.v, self.omega = v, omega
-        self.pose = unicycle_step(self.pose, v, omega, dt)
+        self.v, self.omega, tips, moving = agile_step(self.v, self.omega, float(command[0]), float(command[1]),
+                                                      self.has_fallen, self.config, dt)  # fmt: skip
+        self.has_fallen = self.has_fallen or tips
+        if moving:
+            self.pose = unicycle_step(self.pose, self.v, self.omega, dt)
 
     def fallen(self) -> bool:
         return self.has_fallen

@@ -9,6 +9,7 @@ state exactly as the paper's equations (explicit Euler, heading updated after th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from chase_escape.core.geometry import Pose2D, planar_offset, unicycle_advance
 
@@ -35,6 +36,12 @@ def dotbot_config(escapee: DotBotConfig | None) -> DotBotConfig:
     return escapee
 
 
+def dotbot_twist(config: DotBotConfig, a0: Any, a1: Any) -> tuple[Any, Any]:
+    """The twist ``(v, omega) = (max_speed a0, max_turn_rate a1)`` a normalised action commands
+    (floats, or arrays of episodes)."""
+    return config.max_speed * a0, config.max_turn_rate * a1
+
+
 def unicycle_step(pose: Pose2D, v: float, omega: float, dt: float) -> Pose2D:
     """One explicit-Euler step of the unicycle model (the paper's dot-bot equations)."""
     return Pose2D(*unicycle_advance(pose.x, pose.y, pose.yaw, v, omega, dt))
@@ -51,8 +58,7 @@ class DotBot:
         self.pose = Pose2D(0.0, 0.0, 0.0)
 
     def twist(self, action) -> tuple[float, float]:
-        c = self.config
-        return c.max_speed * float(action[0]), c.max_turn_rate * float(action[1])
+        return dotbot_twist(self.config, float(action[0]), float(action[1]))
 
     def step(self, v: float, omega: float, dt: float) -> None:
         self.pose = unicycle_step(self.pose, v, omega, dt)

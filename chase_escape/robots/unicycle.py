@@ -12,7 +12,7 @@ Action ``a`` in ``[-1, 1]^2``: ``v = max_speed (a0 + 1) / 2`` in ``[0, max_speed
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -59,6 +59,14 @@ def commanded_twist(config: KinematicConfig, action: np.ndarray) -> tuple[np.nda
     return config.max_speed * 0.5 * (a[..., 0] + 1.0), config.max_turn_rate * a[..., 1]
 
 
+def kinematic_observation(v: Any, omega: Any, yaw: Any, dx: Any, dy: Any, dz: Any) -> tuple[Any, ...]:
+    """The kinematic chasers' observation, the one layout of the single env and the batched game:
+    ``(v, omega, target x, y, z in the chaser's yaw frame)`` for the world offset ``(dx, dy, dz)``
+    from the chaser to the target; numpy's sin / cos on floats and arrays alike, so that both paths
+    round alike."""
+    return (v, omega, *yaw_frame_vector(yaw, dx, dy, dz, np))
+
+
 class Unicycle:
     """Observation 5-D: commanded speed v (m/s), turn rate omega (rad/s), target in its frame (3)."""
 
@@ -101,9 +109,9 @@ class Unicycle:
 
     def observation(self, target: tuple[float, float, float]) -> np.ndarray:
         x, y, yaw = self.pose
-        # numpy's sin / cos on the float, as the batched game's on its arrays
-        local = yaw_frame_vector(yaw, target[0] - x, target[1] - y, target[2] - self.config.height, np)
-        return np.array((self.v, self.omega, *local), dtype=np.float32)
+        dz = target[2] - self.config.height
+        obs = kinematic_observation(self.v, self.omega, yaw, target[0] - x, target[1] - y, dz)
+        return np.array(obs, dtype=np.float32)
 
     def pose_deviation(self, command: np.ndarray) -> float:
         """No reference pose for a kinematic robot: the pose term of Eq. 1 is 0."""

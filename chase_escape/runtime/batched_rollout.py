@@ -17,17 +17,22 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Iterator, Sequence
+from functools import partial
 from typing import Any, cast
 
 import numpy as np
 
 from chase_escape.core.records import CHASER, ESCAPEE, BatchTransition, Episode
 from chase_escape.envs.batched import BatchedGame, check_batch_actions
-from chase_escape.policies.escapees import ESCAPEE_TIMEOUT
-from chase_escape.policies.mlp import mlp_forward
+from chase_escape.envs.pettingzoo_env import check_action
+from chase_escape.policies.actors import Actor, PursuitChaser, escapee_name
+from chase_escape.policies.escapees import ESCAPEE_TIMEOUT, FleeEscapee, MLPEscapee, NamedEscapee, StaticEscapee
+from chase_escape.policies.mlp import MLPPolicy, mlp_forward
 from chase_escape.policies.scripted import pursuit_actions
 from chase_escape.robots import KinematicConfig, robot_class
 from chase_escape.robots.unicycle import commanded_twist
+from chase_escape.runtime.rollouts import check_chaser_fits, escapee_rng, mirrored_action
+from chase_escape.runtime.tally import EpisodeTally
 
 #: Distinct MLP weight sets (chasers' and escapees' together) per batch. Every step reads each set
 #: once, so a batch trades the per-step game overhead (shared by more episodes in a bigger batch)
@@ -108,8 +113,6 @@ class _StackedMLP:
 
 
 def _mlp_key(policy: Any) -> tuple | None:
-    from chase_escape.policies.mlp import MLPPolicy
-
     if type(policy) is not MLPPolicy:
         return None
     return (policy.obs_dim, policy.act_dim, policy.hidden, policy.output)
@@ -188,8 +191,6 @@ def rollout_batch(
 def _weights_key(spec: Any) -> tuple | None:
     """What identifies an MLP's weights (equal weights in separate objects count once); ``None``
     for anything that is not a batched MLP."""
-    from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
-
     policy: Any = spec.policy if isinstance(spec, NamedEscapee) else spec
     policy = policy.policy if isinstance(policy, MLPEscapee) else policy
     if _mlp_key(policy) is None:
@@ -275,8 +276,7 @@ def play_batch(
         if check_e:
             a_e = check_batch_actions(ESCAPEE, a_e, active, n, 2)
         if symmetry_weight:  # the single env's symmetry_penalty on arrays, with the robot's mirror maps
-            m = robot.mirror_action(chaser_policy(robot.mirror_observation(obs[CHASER]), active, 2))
-            m = np.minimum(np.maximum(m, -1.0), 1.0)
+            m = mirrored_action(robot, partial(chaser_policy, active=active, act_dim=2), obs[CHASER])
             (v0, w0), (v1, w1) = commanded_twist(kinematic, a_c), commanded_twist(kinematic, m)
             d0, d1 = v0 - v1, w0 - w1
             sym = symmetry_weight * np.sqrt(d0 * d0 + d1 * d1)
@@ -298,9 +298,6 @@ def play_batch(
 def _chaser_players(game: BatchedGame, chasers: Sequence[Any] | Batched, seeds: Sequence[int | None],
                     symmetry_weight: float, last_info: dict[int, dict[str, Any]]) -> _PolicyGroups:  # fmt: skip
     """The chasers of a batch: MLPs and ``pursuit`` batched, anything else one episode at a time."""
-    from chase_escape.envs.pettingzoo_env import check_action
-    from chase_escape.policies.actors import Actor, PursuitChaser
-
     if isinstance(chasers, Batched):
         return _PolicyGroups.whole(len(seeds), chasers)
     actors: dict[int, Actor] = {}
@@ -308,14 +305,7 @@ def _chaser_players(game: BatchedGame, chasers: Sequence[Any] | Batched, seeds: 
     for i, spec in enumerate(chasers):
         actor = Actor("chaser", spec)
         pol = actor.policy
-        if getattr(pol, "obs_dim", 5) != 5:
-            raise ValueError(
-                f"chaser policy: expects {pol.obs_dim}-D observations, but the "
-                f"{game.chaser_config.name} chaser observes 5-D"
-            )
-        if symmetry_weight and actor.stateful:
-            raise ValueError(f"symmetry_weight={symmetry_weight}: a chaser with episode state ({actor.name}) cannot "
-                             "be queried twice per step; use symmetry_weight=0")  # fmt: skip
+        check_chaser_fits(actor, game.chaser_config.name, 5, game.dt, symmetry_weight)
         if type(pol) is PursuitChaser:
             chaser_specs.append("pursuit")
         else:
@@ -333,10 +323,6 @@ def _escapee_players(game: BatchedGame, escapees: Sequence[Any] | Batched, seeds
                      escapee_timeout: float | None, last_info: dict[int, dict[str, Any]]) -> _PolicyGroups:  # fmt: skip
     """The escapees of a batch: still ones cost nothing, MLPs batched (normalised actions, as
     ``MLPEscapee`` gives them), anything else one episode at a time."""
-    from chase_escape.policies.actors import Actor
-    from chase_escape.policies.escapees import MLPEscapee, NamedEscapee, StaticEscapee
-    from chase_escape.runtime.rollouts import escapee_rng
-
     if isinstance(escapees, Batched):
         return _PolicyGroups.whole(len(seeds), escapees)
     escapee_specs: list[Any] = []
@@ -369,9 +355,6 @@ def _escapee_players(game: BatchedGame, escapees: Sequence[Any] | Batched, seeds
 def _built_in_flee(spec: Any, game: BatchedGame, escapee_timeout: float | None) -> tuple[Any, np.ndarray] | None:
     """``(the policy, its twist-to-action scale)`` where ``spec`` is the built-in ``flee`` escapee
     (not a subclass, whose ``act`` may differ), else ``None``."""
-    from chase_escape.policies.actors import Actor
-    from chase_escape.policies.escapees import FleeEscapee, NamedEscapee
-
     if spec is None or not isinstance(spec, (str, NamedEscapee, FleeEscapee)):
         return None
     actor = Actor("escapee", spec, game.escapee_config, escapee_timeout)
@@ -380,54 +363,18 @@ def _built_in_flee(spec: Any, game: BatchedGame, escapee_timeout: float | None) 
 
 
 def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_weight, obs_stats, escapee_timeout):
-    from chase_escape.policies.actors import escapee_name
-
     n = len(seeds)
     game = BatchedGame(**env_kwargs)
     names = [escapee_name(spec) for spec in escapees]
-    returns_c, returns_e = np.zeros(n), np.zeros(n)
-    sums = np.zeros((n, 4))  # distance, speed, |heading error|, symmetry
-    first_catch = np.full(n, -1)
-    obs_sum = np.zeros((n, 5)) if obs_stats else None
-    obs_sq = np.zeros((n, 5)) if obs_stats else None
+    tally = EpisodeTally(n, 5 if obs_stats else None)
     for t in play_batch(game, chasers, escapees, seeds, options, symmetry_weight, escapee_timeout):
-        active = t.active
-        if obs_stats:
-            o64 = t.obs[CHASER].astype(np.float64)
-            obs_sum[active] += o64[active]
-            obs_sq[active] += (o64 * o64)[active]
-        r_c, r_e = t.rewards[CHASER], t.rewards[ESCAPEE]
-        if active.all():
-            returns_c += r_c
-            returns_e += r_e
-            sums[:, 0] += game.distance
-            sums[:, 1] += game.v
-            sums[:, 2] += np.abs(game.heading_error)
-            if t.symmetry is not None:
-                sums[:, 3] += t.symmetry
-        else:
-            returns_c[active] += r_c[active]
-            returns_e[active] += r_e[active]
-            sums[active, 0] += game.distance[active]
-            sums[active, 1] += game.v[active]
-            sums[active, 2] += np.abs(game.heading_error[active])
-            if t.symmetry is not None:
-                sums[active, 3] += t.symmetry[active]
-        if game.caught.any():
-            new_catch = active & game.caught & (first_catch < 0)
-            first_catch[new_catch] = game.steps[new_catch]
+        rows = slice(None) if t.active.all() else t.active
 
-    episodes = []
-    for i in range(n):
-        length = int(game.steps[i])
-        m = max(length, 1)
-        episodes.append(Episode(
-            seed=seeds[i], returns={CHASER: float(returns_c[i]), ESCAPEE: float(returns_e[i])}, length=length,
-            catches=int(game.catches[i]), first_catch_step=None if first_catch[i] < 0 else int(first_catch[i]),
-            fall_step=None if game.fall_step[i] < 0 else int(game.fall_step[i]), escaped=bool(game.escaped[i]),
-            end_reason=f"{game.end_reason[i]} at step {length}",
-            symmetry_penalty=float(sums[i, 3]), mean_distance=float(sums[i, 0] / m), mean_speed=float(sums[i, 1] / m),
-            mean_heading_error=float(sums[i, 2] / m), escapee=names[i],
-            obs_stats=(length, obs_sum[i], obs_sq[i]) if obs_stats and length else None,
-        ))  # fmt: skip
-    return episodes
+        def live(x: np.ndarray, rows: Any = rows) -> np.ndarray:
+            return x[rows]
+
+        sym = 0.0 if t.symmetry is None else live(t.symmetry)
+        tally.add(rows, live(t.obs[CHASER]), live(t.rewards[CHASER]), live(t.rewards[ESCAPEE]), live(game.distance),
+                  live(game.v), live(game.heading_error), sym, live(game.caught), live(game.fallen))  # fmt: skip
+    return [tally.episode(i, seeds[i], game.escaped[i], f"{game.end_reason[i]} at step {int(game.steps[i])}", names[i])
+            for i in range(n)]  # fmt: skip

@@ -25,9 +25,10 @@ from chase_escape.core.records import CHASER, ESCAPEE, ESCAPEE_TIMEOUT, Episode,
 from chase_escape.envs.pettingzoo_env import ChaseEscapeEnv
 from chase_escape.policies.actors import Actor, escapee_name
 from chase_escape.robots.world import SIM_TIMESTEP
+from chase_escape.runtime.tally import EpisodeTally
 
-__all__ = ["ESCAPEE_TIMEOUT", "Actor", "EpisodeSpec", "escapee_name", "escapee_rng", "play", "rollout",
-           "symmetry_penalty"]  # fmt: skip
+__all__ = ["ESCAPEE_TIMEOUT", "Actor", "EpisodeSpec", "check_chaser_fits", "escapee_name", "escapee_rng",
+           "mirrored_action", "play", "rollout", "symmetry_penalty"]  # fmt: skip
 
 
 def escapee_rng(seed: int | None) -> np.random.Generator:
@@ -81,34 +82,49 @@ def _only_spec(spec: EpisodeSpec, *others: Any) -> EpisodeSpec:
 
 def _check_chaser_fits(actor: Actor, env: ChaseEscapeEnv, symmetry_weight: float) -> None:
     """Refuse, before the episode starts, a chaser policy made for another robot or control rate."""
+    check_chaser_fits(actor, env.chaser_config.name, env.observation_space(CHASER).shape[0], env.dt,
+                      symmetry_weight)  # fmt: skip
+
+
+def check_chaser_fits(actor: Actor, robot: str, obs_dim: int, dt: float, symmetry_weight: float) -> None:
+    """The rollouts' one check of a chaser policy against the game it is to play (``robot``'s
+    ``obs_dim``-D observations, env steps of ``dt`` s): its observation size, its gait's control
+    rate, and no episode state where the symmetry term queries it twice per step."""
     if symmetry_weight and actor.stateful:
         raise ValueError(
             f"symmetry_weight={symmetry_weight}: the symmetry term queries the chaser policy twice per step, "
             f"which a policy with episode state ({actor.name}) does not allow; use symmetry_weight=0"
         )
-    want, got = getattr(actor.policy, "obs_dim", None), env.observation_space(CHASER).shape[0]
-    if want is not None and want != got:
+    want = getattr(actor.policy, "obs_dim", None)
+    if want is not None and want != obs_dim:
         saved = getattr(actor.policy, "metadata", {}).get("robot", "?")
         raise ValueError(
             f"chaser policy: expects {want}-D observations (saved for robot {saved!r}), but this env's chaser "
-            f"{env.chaser_config.name!r} observes {got}-D; evaluate it with chaser={saved!r}"
+            f"{robot!r} observes {obs_dim}-D; evaluate it with chaser={saved!r}"
         )
     control_dt = getattr(actor.policy, "control_dt", None)
-    if control_dt is not None and not math.isclose(control_dt, env.dt):
+    if control_dt is not None and not math.isclose(control_dt, dt):
         raise ValueError(
-            f"chaser policy: its gait runs at control_dt={control_dt} s, but this env steps {env.dt} s "
-            f"(action_repeat={env.action_repeat}); use action_repeat={round(control_dt / SIM_TIMESTEP)}"
+            f"chaser policy: its gait runs at control_dt={control_dt} s, but this env steps {dt} s "
+            f"(action_repeat={round(dt / SIM_TIMESTEP)}); use action_repeat={round(control_dt / SIM_TIMESTEP)}"
         )
 
 
 def symmetry_penalty(env: ChaseEscapeEnv, policy: Any, obs: np.ndarray, action: np.ndarray) -> float:
     """``||q(a) - q(Psi_a(pi(Psi_s(s))))||`` (Eq. 1's last term, before its weight w3)."""
     act = policy.act if hasattr(policy, "act") else policy  # a contract policy or a plain callable
-    mirrored = env.mirror_action(np.asarray(act(env.mirror_observation(obs)), dtype=np.float64))
     clipped = np.minimum(np.maximum(action, -1.0), 1.0)
     robot = env.chaser
-    d = robot.desired_angles(clipped) - robot.desired_angles(np.minimum(np.maximum(mirrored, -1.0), 1.0))
+    d = robot.desired_angles(clipped) - robot.desired_angles(mirrored_action(env, act, obs))
     return math.sqrt(d @ d)
+
+
+def mirrored_action(mirror: Any, act: Callable[[np.ndarray], Any], obs: np.ndarray) -> np.ndarray:
+    """``Psi_a(pi(Psi_s(s)))`` clipped to ``[-1, 1]``: the symmetry term's second query of the
+    policy ``act``, with ``mirror``'s maps (an env or a robot class: ``mirror_observation`` and
+    ``mirror_action``), for one observation or a batch of them."""
+    m = mirror.mirror_action(np.asarray(act(mirror.mirror_observation(obs)), dtype=np.float64))
+    return np.minimum(np.maximum(m, -1.0), 1.0)
 
 
 def rollout(
@@ -131,32 +147,16 @@ def rollout(
         spec = _only_spec(chaser, escapee, seed, options, symmetry_weight)
         chaser, escapee, seed, options, symmetry_weight, escapee_timeout = (
             spec.chaser, spec.escapee, spec.seed, spec.options, spec.symmetry_weight, spec.escapee_timeout)  # fmt: skip
-    returns = {CHASER: 0.0, ESCAPEE: 0.0}
-    n = catches = 0
-    first_catch = fall = None
-    sums = [0.0, 0.0, 0.0, 0.0]  # distance, speed, |heading error|, symmetry
+    tally = EpisodeTally(1, env.observation_space(CHASER).shape[0] if obs_stats else None)
     traj: dict[str, list] = {"chaser_pose": [], "escapee_pose": [], "distance": []}
     escaped = False
     e_actor = Actor("escapee", escapee, env.escapee.config, escapee_timeout)
-    obs_sum = obs_sq = None
+    everyone = slice(None)
     for tr in play(env, chaser, e_actor, seed, options, symmetry_weight):
-        if obs_stats:  # the observations the policy acted on
-            o = np.asarray(tr.obs[CHASER], dtype=np.float64)
-            # (obs_sum and obs_sq are set together: one is None exactly when the other is)
-            obs_sum, obs_sq = (o.copy(), o * o) if obs_sum is None or obs_sq is None else (obs_sum + o, obs_sq + o * o)
-        n += 1
         info = tr.infos[CHASER]
-        returns[CHASER] += tr.rewards[CHASER]
-        returns[ESCAPEE] += tr.rewards[ESCAPEE]
-        sums[0] += info["distance"]
-        sums[1] += info["chaser_speed"]
-        sums[2] += abs(info["heading_error"])
-        sums[3] += -info.get("reward_symmetry", 0.0)
-        if info["caught"]:
-            catches += 1
-            first_catch = n if first_catch is None else first_catch
-        if info["fell"] and fall is None:
-            fall = n
+        tally.add(everyone, tr.obs[CHASER], tr.rewards[CHASER], tr.rewards[ESCAPEE], info["distance"],
+                  info["chaser_speed"], info["heading_error"], -info.get("reward_symmetry", 0.0), info["caught"],
+                  info["fell"])  # fmt: skip
         escaped = info["escaped"]
         if record:
             traj["chaser_pose"].append(info["chaser_pose"])
@@ -164,21 +164,5 @@ def rollout(
             traj["distance"].append(info["distance"])
         if on_step is not None:
             on_step(tr)
-    m = max(n, 1)
-    return Episode(
-        seed=seed,
-        returns=returns,
-        length=n,
-        catches=catches,
-        first_catch_step=first_catch,
-        fall_step=fall,
-        escaped=escaped,
-        end_reason=env.end_reason or "",
-        symmetry_penalty=sums[3],
-        mean_distance=sums[0] / m,
-        mean_speed=sums[1] / m,
-        mean_heading_error=sums[2] / m,
-        escapee=e_actor.name,
-        trajectory={k: np.asarray(v) for k, v in traj.items()} if record else None,
-        obs_stats=(n, obs_sum, obs_sq) if obs_stats and n and obs_sum is not None and obs_sq is not None else None,
-    )
+    trajectory = {k: np.asarray(v) for k, v in traj.items()} if record else None
+    return tally.episode(0, seed, escaped, env.end_reason or "", e_actor.name, trajectory)

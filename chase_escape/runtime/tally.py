@@ -1,0 +1,73 @@
+"""What an episode is summarised from, written once for ``rollout`` and ``rollout_batch``.
+
+:class:`EpisodeTally` keeps, for N episodes, the sums an :class:`~chase_escape.core.records.Episode`
+reports (both returns, the Table II means' distance, speed and heading error, the symmetry
+penalty), the catch count, the first catch and the first fall, and the chaser's observation sums
+(ARS-style normalisation). The single env's rollout is a tally of one: float64 sums of the same
+terms in the same order, so its episodes keep their bits.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from chase_escape.core.records import CHASER, ESCAPEE, Episode
+
+#: the summed columns: both returns, then the means' numerators
+_RETURN_C, _RETURN_E, _DISTANCE, _SPEED, _HEADING, _SYMMETRY = range(6)
+
+
+class EpisodeTally:
+    """Running sums of ``n`` episodes; ``obs_dim``: also sum the chaser's observations."""
+
+    def __init__(self, n: int, obs_dim: int | None = None) -> None:
+        self.sums = np.zeros((n, 6))
+        self.length = np.zeros(n, dtype=np.int64)
+        self.catches = np.zeros(n, dtype=np.int64)
+        self.first_catch = np.full(n, -1)
+        self.fall = np.full(n, -1)
+        self.obs_sum = None if obs_dim is None else np.zeros((n, obs_dim))
+        self.obs_sq = None if obs_dim is None else np.zeros((n, obs_dim))
+
+    def add(self, rows: Any, obs: Any, r_chaser: Any, r_escapee: Any, distance: Any, speed: Any,
+            heading_error: Any, symmetry: Any, caught: Any, fell: Any) -> None:  # fmt: skip
+        """One step of the episodes in ``rows`` (a boolean mask, or ``slice(None)`` for all): the
+        chaser observation they acted on, the rewards (the chaser's with the symmetry term), the
+        step's distance, chaser speed, heading error, weighted symmetry penalty, catch and fall
+        (sticky) flags; values are arrays over ``rows`` or, for a tally of one, floats."""
+        if self.obs_sum is not None and self.obs_sq is not None:
+            o = np.asarray(obs, dtype=np.float64)
+            self.obs_sum[rows] += o
+            self.obs_sq[rows] += o * o
+        s = self.sums
+        s[rows, _RETURN_C] += r_chaser
+        s[rows, _RETURN_E] += r_escapee
+        s[rows, _DISTANCE] += distance
+        s[rows, _SPEED] += speed
+        s[rows, _HEADING] += np.abs(heading_error)
+        s[rows, _SYMMETRY] += symmetry
+        self.length[rows] += 1
+        self.catches[rows] += caught
+        length = self.length[rows]
+        self.first_catch[rows] = np.where(caught & (self.first_catch[rows] < 0), length, self.first_catch[rows])
+        self.fall[rows] = np.where(fell & (self.fall[rows] < 0), length, self.fall[rows])
+
+    def episode(self, i: int, seed: int | None, escaped: bool, end_reason: str, escapee: str,
+                trajectory: dict[str, np.ndarray] | None = None) -> Episode:  # fmt: skip
+        """Episode ``i`` summarised (its means over its length)."""
+        s, n = self.sums[i], int(self.length[i])
+        m = max(n, 1)
+        first_catch, fall = int(self.first_catch[i]), int(self.fall[i])
+        stats = None
+        if self.obs_sum is not None and self.obs_sq is not None and n:
+            stats = (n, self.obs_sum[i], self.obs_sq[i])
+        return Episode(
+            seed=seed, returns={CHASER: float(s[_RETURN_C]), ESCAPEE: float(s[_RETURN_E])}, length=n,
+            catches=int(self.catches[i]), first_catch_step=None if first_catch < 0 else first_catch,
+            fall_step=None if fall < 0 else fall, escaped=bool(escaped), end_reason=end_reason,
+            symmetry_penalty=float(s[_SYMMETRY]), mean_distance=float(s[_DISTANCE] / m),
+            mean_speed=float(s[_SPEED] / m), mean_heading_error=float(s[_HEADING] / m), escapee=escapee,
+            trajectory=trajectory, obs_stats=stats,
+        )  # fmt: skip
