@@ -1,13 +1,16 @@
-"""Env steps/s against a plain PyBullet loop doing the same physics, for 1 and 2 processes.
+"""Env steps/s against a plain PyBullet loop doing the same physics, for 1 and 2 processes, at
+``action_repeat`` 1 (the default: the policy at the paper's 500 Hz) and 4 (the ``small`` preset's
+125 Hz), from one run.
 
 The plain loop loads the same Laikago URDF with the same joint limits, solver settings and PD
-control, and makes the same state reads per step (joint states, base pose, base velocity) as the
-env; it just skips everything the env adds (validation, observations, rewards, infos). Both stand
-in the reference pose (a fallen robot simulates faster and would flatter the figure). Rounds are
-interleaved and the median kept, since the machine is shared. Target: the env's own work <= 25 us
-per simulation step (env/plain >= 0.89 where the plain loop takes 209 us).
+control, and makes the same state reads per simulation step (joint states, base pose, base
+velocity) as the env; it just skips everything the env adds (validation, observations, rewards,
+infos). Both stand in the reference pose (a fallen robot simulates faster and would flatter the
+figure). Rounds are interleaved and the median kept, since the machine is shared. Printed: steps/s
+counted in simulation steps, env / plain, and the env's **own work per env step**,
+``action_repeat x (1/env - 1/plain)`` in us (target: <= 25 us at ``action_repeat=1``).
 
-    python benchmarks/throughput.py [--steps 4000] [--rounds 5] [--action-repeat 4]
+    python benchmarks/throughput.py [--steps 4000] [--rounds 5] [--action-repeat 1 --action-repeat 4]
 """
 
 from __future__ import annotations
@@ -86,20 +89,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--action-repeat", type=int, default=1,
-                        help="the env's action_repeat (the small preset's 4: the env's own work per simulation step "
-                             "is divided by it); steps/s count simulation steps")  # fmt: skip
+    parser.add_argument("--action-repeat", type=int, action="append",
+                        help="the env's action_repeat (repeat the option; default 1 and 4); steps/s count "
+                             "simulation steps")  # fmt: skip
+    parser.add_argument("--processes", type=int, action="append", help="process counts (default 1 and 2)")
     args = parser.parse_args()
-    print(f"action_repeat {args.action_repeat}")
-    # own work: the env's microseconds per simulation step beyond the plain loop's, per process
-    print(f"{'processes':>9} {'plain steps/s':>14} {'env steps/s':>12} {'env/plain':>10} {'own work us/step':>17}")
-    for procs in (1, 2):
-        with mp.get_context("spawn").Pool(procs) as pool:
-            results = pool.starmap(measure, [(args.steps, args.rounds, args.action_repeat)] * procs)
-        plain = sum(r[0] for r in results)
-        env = sum(r[1] for r in results)
-        own = 1e6 * procs * (1 / env - 1 / plain)
-        print(f"{procs:>9} {plain:>14.0f} {env:>12.0f} {env / plain:>10.3f} {own:>17.1f}")
+    repeats, counts = args.action_repeat or [1, 4], args.processes or [1, 2]
+    print(f"{'action_repeat':>13} {'processes':>9} {'plain steps/s':>14} {'env steps/s':>12} {'env/plain':>10} "
+          f"{'own work us/env step':>21}")  # fmt: skip
+    for repeat in repeats:
+        for procs in counts:
+            with mp.get_context("spawn").Pool(procs) as pool:
+                results = pool.starmap(measure, [(args.steps, args.rounds, repeat)] * procs)
+            plain = sum(r[0] for r in results)
+            env = sum(r[1] for r in results)
+            own = 1e6 * procs * repeat * (1 / env - 1 / plain)
+            print(f"{repeat:>13} {procs:>9} {plain:>14.0f} {env:>12.0f} {env / plain:>10.3f} {own:>21.1f}")
 
 
 if __name__ == "__main__":

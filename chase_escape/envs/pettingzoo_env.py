@@ -122,6 +122,7 @@ class ChaseEscapeEnv(ParallelEnv):
             CHASER: spaces.Box(-1.0, 1.0, (self.chaser.action_dim,), np.float32),
             ESCAPEE: spaces.Box(-1.0, 1.0, (2,), np.float32),
         }
+        self._chaser_action_shape = (self.chaser.action_dim,)  # read every step: not through the Box
         self._state_bounds = state_bounds(*limits)
         self.state_space = spaces.Box(*self._state_bounds, dtype=np.float32)
         self._rng: np.random.Generator | None = None
@@ -266,7 +267,7 @@ class ChaseEscapeEnv(ParallelEnv):
                     f"step(): expected actions for exactly {self.agents}; missing {missing}, unknown {unknown}"
                 )
         return (
-            check_action(CHASER, actions[CHASER], self._act_spaces[CHASER].shape),
+            check_action(CHASER, actions[CHASER], self._chaser_action_shape),
             check_action(ESCAPEE, actions[ESCAPEE], (2,)),
         )
 
@@ -297,7 +298,7 @@ def check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
         raise TypeError(f"{agent}: expected a real-valued action array of shape {shape}, got dtype {arr.dtype}")
     if arr.shape != shape:
         raise ValueError(f"{agent}: expected an action of shape {shape}, got shape {arr.shape}")
-    if (np.abs(arr) <= 1.0).all():  # also False for NaN and inf
+    if np.maximum.reduce(np.abs(arr)) <= 1.0:  # also False for NaN and inf (the ufunc: no Python wrapper)
         return arr
     if not np.isfinite(arr).all():
         raise ValueError(f"{agent}: expected finite action values, got {arr.tolist()}")

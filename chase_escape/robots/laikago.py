@@ -157,7 +157,7 @@ class Laikago:
     def pose_deviation(self, q_des: np.ndarray) -> float:
         """``||q_des - q_ref||``, the pose term of Eq. 1 on the commanded angles."""
         d = q_des - self.q_ref
-        return math.sqrt(d @ d)
+        return math.sqrt(d.dot(d))
 
     def state(self) -> np.ndarray:
         return np.concatenate(
