@@ -23,6 +23,7 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,11 +52,12 @@ def train(out: Path, iterations: int, seed: int, workers: int) -> tuple[object, 
         trainer.close()
 
 
-def measure(cfg, policy_path: Path, episodes: int, max_torque: float | None = None) -> dict:
+def measure(cfg, policy_path: Path, episodes: int, max_torque: float | None = None, scenario: Any = "straight") -> dict:
     """Forward speed, best 1-s window, falls and torque saturation over ``episodes`` seeded
-    ``straight`` episodes; ``max_torque``: the same policy with another torque clip (a probe of
-    whether the clip binds; the policy was trained with the default)."""
-    kw = cfg.env_kwargs("straight", "chase")
+    ``straight`` episodes (or ``scenario``'s: a name or a scenario config whose targets lie dead
+    ahead); ``max_torque``: the same policy with another torque clip (a probe of whether the clip
+    binds; the policy was trained with the default)."""
+    kw = cfg.env_kwargs("straight", "chase") | {"scenario": scenario}
     if max_torque is not None:
         kw["chaser"] = LaikagoConfig(max_torque=max_torque)
     env = ChaseEscapeEnv(**kw)
