@@ -19,8 +19,9 @@ is thus the single env's, operation for operation, but evaluated by numpy's vect
 which may round the last bit differently from the scalar ``math`` functions the single env uses
 (measured on the 2-core machine: ``hypot`` in about 0.5 % of calls, Python's being its own
 algorithm; ``sin``, ``cos``, ``exp`` and ``atan2`` agreed on 10^5 draws), and batched matrix
-products sum in another order than one matrix-vector product. So returns agree to about 1e-12, not bit for bit; catches,
-outcomes and lengths agree exactly (tested on every scenario in ``tests/test_batched.py``).
+products sum in another order than one matrix-vector product. So returns agree to about 1e-12,
+not bit for bit; catches, outcomes and lengths agree exactly (tested on every scenario in
+``tests/test_batched.py``).
 
 :func:`chase_escape.runtime.batched_rollout.rollout_batch` runs whole episodes with batched policies; the
 executors use it for every task on a kinematic chaser. :class:`BatchedParallelEnv` is the
@@ -78,10 +79,7 @@ class BatchedGame:
         self.scenario = game.scenario
         self.max_steps = game.episode_steps
         self.default_d_min = game.d_min
-        self.catch_bonus, self.pose_weight = game.catch_bonus, game.pose_weight
-        self.mode = game.mode
-        self.fall_penalty, self.fall_time_penalty = game.fall_penalty, game.fall_time_penalty
-        self.progress_discount = game.progress_discount
+        self.mode = game.mode  # the rewards read the rest of the keywords (rules.score_step)
         self.action_repeat = game.action_repeat
         self.dt = SIM_TIMESTEP * self.action_repeat
         self.escapee_config = dotbot_config(game.escapee)

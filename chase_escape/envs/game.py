@@ -94,9 +94,6 @@ class ChaseEscapeGame:
         self.keywords = keywords
         self.scenario, self.mode, self.max_steps = keywords.scenario, keywords.mode, keywords.episode_steps
         self.d_min = keywords.d_min
-        self.catch_bonus, self.pose_weight = keywords.catch_bonus, keywords.pose_weight
-        self.fall_penalty, self.fall_time_penalty = keywords.fall_penalty, keywords.fall_time_penalty
-        self.progress_discount = keywords.progress_discount
         self.action_repeat = keywords.action_repeat
         self.dt = SIM_TIMESTEP * self.action_repeat
         escapee = dotbot_config(keywords.escapee)

@@ -106,7 +106,7 @@ class ChaseEscapeEnv(ParallelEnv):
         self.mode, self.max_steps, self.dt, self.action_repeat = g.mode, g.max_steps, g.dt, g.action_repeat
         # frames come once per env step: the instance's rate follows action_repeat (class default: 500 Hz / 10)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
-        self.catch_bonus, self.pose_weight, self.fall_penalty = g.catch_bonus, g.pose_weight, g.fall_penalty
+        self.catch_bonus, self.pose_weight, self.fall_penalty = game.catch_bonus, game.pose_weight, game.fall_penalty
         self.world, self.chaser, self.escapee = g.world, g.chaser, g.escapee
 
         self.possible_agents = [CHASER, ESCAPEE]
