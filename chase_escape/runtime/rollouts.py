@@ -151,12 +151,11 @@ def rollout(
     traj: dict[str, list] = {"chaser_pose": [], "escapee_pose": [], "distance": []}
     escaped = False
     e_actor = Actor("escapee", escapee, env.escapee.config, escapee_timeout)
-    everyone = slice(None)
     for tr in play(env, chaser, e_actor, seed, options, symmetry_weight):
         info = tr.infos[CHASER]
-        tally.add(everyone, tr.obs[CHASER], tr.rewards[CHASER], tr.rewards[ESCAPEE], info["distance"],
-                  info["chaser_speed"], info["heading_error"], -info.get("reward_symmetry", 0.0), info["caught"],
-                  info["fell"])  # fmt: skip
+        tally.add_one(tr.obs[CHASER], tr.rewards[CHASER], tr.rewards[ESCAPEE], info["distance"],
+                      info["chaser_speed"], info["heading_error"], -info.get("reward_symmetry", 0.0),
+                      info["caught"], info["fell"])  # fmt: skip
         escaped = info["escaped"]
         if record:
             traj["chaser_pose"].append(info["chaser_pose"])

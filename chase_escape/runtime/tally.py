@@ -3,8 +3,10 @@
 :class:`EpisodeTally` keeps, for N episodes, the sums an :class:`~chase_escape.core.records.Episode`
 reports (both returns, the Table II means' distance, speed and heading error, the symmetry
 penalty), the catch count, the first catch and the first fall, and the chaser's observation sums
-(ARS-style normalisation). The single env's rollout is a tally of one: float64 sums of the same
-terms in the same order, so its episodes keep their bits.
+(ARS-style normalisation). The batched rollout adds rows of arrays (:meth:`EpisodeTally.add`);
+the single env's rollout adds one episode's floats (:meth:`EpisodeTally.add_one`: plain float
+sums, with no numpy call per term on its every step), which the summary reads as row 0. Both are
+float64 sums of the same terms in the same order, so an episode keeps its bits either way.
 """
 
 from __future__ import annotations
@@ -15,8 +17,9 @@ import numpy as np
 
 from chase_escape.core.records import CHASER, ESCAPEE, Episode
 
-#: the summed columns: both returns, then the means' numerators
-_RETURN_C, _RETURN_E, _DISTANCE, _SPEED, _HEADING, _SYMMETRY = range(6)
+#: the summed columns: both returns, then the means' numerators; add_one's list goes on with the
+#: length, the catches, the first catch's step and the first fall's (-1: none yet)
+_RETURN_C, _RETURN_E, _DISTANCE, _SPEED, _HEADING, _SYMMETRY, _LENGTH, _CATCHES, _FIRST_CATCH, _FALL = range(10)
 
 
 class EpisodeTally:
@@ -30,6 +33,8 @@ class EpisodeTally:
         self.fall = np.full(n, -1)
         self.obs_sum = None if obs_dim is None else np.zeros((n, obs_dim))
         self.obs_sq = None if obs_dim is None else np.zeros((n, obs_dim))
+        # add_one's running values for row 0: sums, length, catches, first catch, first fall
+        self._one: list[Any] | None = None
 
     def add(self, rows: Any, obs: Any, r_chaser: Any, r_escapee: Any, distance: Any, speed: Any,
             heading_error: Any, symmetry: Any, caught: Any, fell: Any) -> None:  # fmt: skip
@@ -54,9 +59,36 @@ class EpisodeTally:
         self.first_catch[rows] = np.where(caught & (self.first_catch[rows] < 0), length, self.first_catch[rows])
         self.fall[rows] = np.where(fell & (self.fall[rows] < 0), length, self.fall[rows])
 
+    def add_one(self, obs: Any, r_chaser: float, r_escapee: float, distance: float, speed: float,
+                heading_error: float, symmetry: float, caught: bool, fell: bool) -> None:  # fmt: skip
+        """:meth:`add` for a tally of one episode, on its floats."""
+        one = self._one
+        if one is None:
+            one = self._one = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, -1, -1]
+        if self.obs_sum is not None and self.obs_sq is not None:
+            o = np.asarray(obs, dtype=np.float64)
+            self.obs_sum[0] += o
+            self.obs_sq[0] += o * o
+        one[_RETURN_C] += r_chaser
+        one[_RETURN_E] += r_escapee
+        one[_DISTANCE] += distance
+        one[_SPEED] += speed
+        one[_HEADING] += abs(heading_error)
+        one[_SYMMETRY] += symmetry
+        one[_LENGTH] += 1
+        if caught:
+            one[_CATCHES] += 1
+            if one[_FIRST_CATCH] < 0:
+                one[_FIRST_CATCH] = one[_LENGTH]
+        if fell and one[_FALL] < 0:
+            one[_FALL] = one[_LENGTH]
+
     def episode(self, i: int, seed: int | None, escaped: bool, end_reason: str, escapee: str,
                 trajectory: dict[str, np.ndarray] | None = None) -> Episode:  # fmt: skip
         """Episode ``i`` summarised (its means over its length)."""
+        if self._one is not None:  # add_one's values are row 0's
+            self.sums[0] = self._one[:_LENGTH]
+            self.length[0], self.catches[0], self.first_catch[0], self.fall[0] = self._one[_LENGTH:]
         s, n = self.sums[i], int(self.length[i])
         m = max(n, 1)
         first_catch, fall = int(self.first_catch[i]), int(self.fall[i])
