@@ -369,12 +369,7 @@ def _rollout_one_batch(env_kwargs, chasers, escapees, seeds, options, symmetry_w
     tally = EpisodeTally(n, 5 if obs_stats else None)
     for t in play_batch(game, chasers, escapees, seeds, options, symmetry_weight, escapee_timeout):
         rows = slice(None) if t.active.all() else t.active
-
-        def live(x: np.ndarray, rows: Any = rows) -> np.ndarray:
-            return x[rows]
-
-        sym = 0.0 if t.symmetry is None else live(t.symmetry)
-        tally.add(rows, live(t.obs[CHASER]), live(t.rewards[CHASER]), live(t.rewards[ESCAPEE]), live(game.distance),
-                  live(game.v), live(game.heading_error), sym, live(game.caught), live(game.fallen))  # fmt: skip
+        tally.add(rows, t.obs[CHASER], t.rewards[CHASER], t.rewards[ESCAPEE], game.distance, game.v,
+                  game.heading_error, t.symmetry, game.caught, game.fallen)  # fmt: skip
     return [tally.episode(i, seeds[i], game.escaped[i], f"{game.end_reason[i]} at step {int(game.steps[i])}", names[i])
             for i in range(n)]  # fmt: skip

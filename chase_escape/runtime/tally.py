@@ -36,24 +36,27 @@ class EpisodeTally:
         # add_one's running values for row 0: sums, length, catches, first catch, first fall
         self._one: list[Any] | None = None
 
-    def add(self, rows: Any, obs: Any, r_chaser: Any, r_escapee: Any, distance: Any, speed: Any,
-            heading_error: Any, symmetry: Any, caught: Any, fell: Any) -> None:  # fmt: skip
-        """One step of the episodes in ``rows`` (a boolean mask, or ``slice(None)`` for all): the
-        chaser observation they acted on, the rewards (the chaser's with the symmetry term), the
-        step's distance, chaser speed, heading error, weighted symmetry penalty, catch and fall
-        (sticky) flags; values are arrays over ``rows`` or, for a tally of one, floats."""
+    def add(self, rows: Any, obs: np.ndarray, r_chaser: np.ndarray, r_escapee: np.ndarray, distance: np.ndarray,
+            speed: np.ndarray, heading_error: np.ndarray, symmetry: np.ndarray | None, caught: np.ndarray,
+            fell: np.ndarray) -> None:  # fmt: skip
+        """One step of the episodes in ``rows`` (a boolean mask, or ``slice(None)`` for all), from
+        arrays over all ``n`` episodes: the chaser observations they acted on, the rewards (the
+        chaser's with the symmetry term), the step's distance, chaser speed, heading error,
+        weighted symmetry penalty (``None``: no symmetry term), catch and fall (sticky) flags."""
         if self.obs_sum is not None and self.obs_sq is not None:
-            o = np.asarray(obs, dtype=np.float64)
+            o = obs[rows].astype(np.float64)
             self.obs_sum[rows] += o
             self.obs_sq[rows] += o * o
         s = self.sums
-        s[rows, _RETURN_C] += r_chaser
-        s[rows, _RETURN_E] += r_escapee
-        s[rows, _DISTANCE] += distance
-        s[rows, _SPEED] += speed
-        s[rows, _HEADING] += np.abs(heading_error)
-        s[rows, _SYMMETRY] += symmetry
+        s[rows, _RETURN_C] += r_chaser[rows]
+        s[rows, _RETURN_E] += r_escapee[rows]
+        s[rows, _DISTANCE] += distance[rows]
+        s[rows, _SPEED] += speed[rows]
+        s[rows, _HEADING] += np.abs(heading_error[rows])
+        if symmetry is not None:
+            s[rows, _SYMMETRY] += symmetry[rows]
         self.length[rows] += 1
+        caught, fell = caught[rows], fell[rows]
         self.catches[rows] += caught
         length = self.length[rows]
         self.first_catch[rows] = np.where(caught & (self.first_catch[rows] < 0), length, self.first_catch[rows])
