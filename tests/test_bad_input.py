@@ -14,6 +14,9 @@ GOOD = {"chaser_0": np.zeros(2), "escapee_0": np.zeros(2)}
 BAD_ACTIONS = [
     ({"chaser_0": np.array([np.nan, 0.0])}, ValueError, r"chaser_0: expected finite"),
     ({"escapee_0": np.array([np.inf, 0.0])}, ValueError, r"escapee_0: expected finite"),
+    # a NaN after an in-range value, which min / max alone would pass over
+    ({"chaser_0": np.array([0.5, np.nan], dtype=np.float32)}, ValueError, r"chaser_0: expected finite"),
+    ({"escapee_0": np.array([0.0, -np.inf])}, ValueError, r"escapee_0: expected finite"),
     (
         {"chaser_0": np.zeros(3)},
         ValueError,

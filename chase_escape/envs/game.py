@@ -168,7 +168,7 @@ class ChaseEscapeGame:
         self._d_prev = d_next
 
         chaser_obs, escapee_obs = self.observations(pose)
-        physics_error = not math.isfinite(chaser_obs.sum())  # NaN / inf anywhere (or a float32 overflow)
+        physics_error = not math.isfinite(np.add.reduce(chaser_obs))  # NaN / inf anywhere (or a float32 overflow)
         if physics_error:  # a blown-up simulation ends the episode with a clean observation
             chaser_obs = np.nan_to_num(chaser_obs, nan=0.0, posinf=0.0, neginf=0.0)
             reason = "physics error"

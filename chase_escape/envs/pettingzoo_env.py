@@ -30,6 +30,7 @@ changes. See ``docs/env.md`` for the full reference.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
@@ -290,7 +291,8 @@ def _env_from_keywords(keywords: dict[str, Any]) -> ChaseEscapeEnv:
 def check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """The action as a real array in [-1, 1] (clipped if it was finite but out of range).
 
-    The common case, a float array of the right shape inside the box, costs two numpy calls; it is
+    The common case, a float array of the right shape inside the box, costs one numpy call (a few
+    Python comparisons on its floats are cheaper than numpy's reductions on 2 or 12 values); it is
     returned as is (the env never writes into it). Anything else gets a clear error.
     """
     arr = action if type(action) is np.ndarray else np.asarray(action)
@@ -298,7 +300,9 @@ def check_action(agent: str, action: Any, shape: tuple[int, ...]) -> np.ndarray:
         raise TypeError(f"{agent}: expected a real-valued action array of shape {shape}, got dtype {arr.dtype}")
     if arr.shape != shape:
         raise ValueError(f"{agent}: expected an action of shape {shape}, got shape {arr.shape}")
-    if np.maximum.reduce(np.abs(arr)) <= 1.0:  # also False for NaN and inf (the ufunc: no Python wrapper)
+    values = arr.tolist()
+    # min / max may skip a NaN (their comparisons are False); the sum does not, nor an inf
+    if min(values) >= -1.0 and max(values) <= 1.0 and math.isfinite(sum(values)):
         return arr
     if not np.isfinite(arr).all():
         raise ValueError(f"{agent}: expected finite action values, got {arr.tolist()}")

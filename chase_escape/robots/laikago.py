@@ -111,15 +111,20 @@ class Laikago:
 
     def pd_torques(self, q_des: np.ndarray) -> np.ndarray:
         """``clip(kp (q_des - q) - kd qdot, -max_torque, max_torque)`` from the last read state."""
+        return np.array(self._pd_forces(np.asarray(q_des, dtype=np.float64).tolist()))
+
+    def _pd_forces(self, targets: list[float]) -> list[float]:
+        # On the 12 joints' Python floats: the same IEEE operations as numpy's, without a numpy call
+        # per operation on 12-element arrays, which costs more than the arithmetic (about 2 us each
+        # right after a physics step).
         c = self.config
-        tau = c.kp * (q_des - self.q) - c.kd * self.qdot
-        return np.minimum(np.maximum(tau, -c.max_torque, out=tau), c.max_torque, out=tau)
+        kp, kd, top, low = c.kp, c.kd, c.max_torque, -c.max_torque
+        return [min(max(kp * (t - q) - kd * v, low), top) for t, q, v in zip(targets, self._q, self._qdot)]
 
     def apply_action(self, q_des: np.ndarray) -> None:
         """Set PD torques towards ``q_des`` (call once per simulation step)."""
-        p.setJointMotorControlArray(
-            self.body, MOTOR_JOINTS, p.TORQUE_CONTROL, forces=self.pd_torques(q_des), physicsClientId=self.cid
-        )
+        forces = self._pd_forces(q_des.tolist())
+        p.setJointMotorControlArray(self.body, MOTOR_JOINTS, p.TORQUE_CONTROL, forces=forces, physicsClientId=self.cid)
 
     def sim_step(self, q_des: np.ndarray, dt: float) -> None:
         """One 0.002 s physics step under PD control (``dt`` is the world's fixed step)."""
@@ -131,10 +136,28 @@ class Laikago:
         """Read joints and base from PyBullet into ``q``, ``qdot``, ``position``, ``orientation``."""
         cid = self.cid
         js = p.getJointStates(self.body, MOTOR_JOINTS, physicsClientId=cid)
-        self.q = np.array([s[0] for s in js])
-        self.qdot = np.array([s[1] for s in js])
+        self._q = [s[0] for s in js]
+        self._qdot = [s[1] for s in js]
         self.position, self.orientation = p.getBasePositionAndOrientation(self.body, physicsClientId=cid)
         self.linear_velocity, self.angular_velocity = p.getBaseVelocity(self.body, physicsClientId=cid)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint angles (rad) as last read."""
+        return np.array(self._q)
+
+    @q.setter
+    def q(self, value: np.ndarray) -> None:
+        self._q = np.asarray(value, dtype=np.float64).tolist()
+
+    @property
+    def qdot(self) -> np.ndarray:
+        """Joint velocities (rad/s) as last read."""
+        return np.array(self._qdot)
+
+    @qdot.setter
+    def qdot(self, value: np.ndarray) -> None:
+        self._qdot = np.asarray(value, dtype=np.float64).tolist()
 
     # --- what the env reads --------------------------------------------------------------------
     def pose2d(self) -> Pose2D:
@@ -150,9 +173,9 @@ class Laikago:
 
     def observation(self, target: tuple[float, float, float]) -> np.ndarray:
         """27-D: joint angles (12), joint velocities x velocity_scale (12), target in the base frame (3)."""
-        pos = self.position
+        pos, scale = self.position, self.config.velocity_scale
         local = world_to_body(self.orientation, (target[0] - pos[0], target[1] - pos[1], target[2] - pos[2]))
-        return np.concatenate((self.q, self.config.velocity_scale * self.qdot, local), dtype=np.float32)
+        return np.array([*self._q, *[scale * v for v in self._qdot], *local], dtype=np.float32)
 
     def pose_deviation(self, q_des: np.ndarray) -> float:
         """``||q_des - q_ref||``, the pose term of Eq. 1 on the commanded angles."""
@@ -160,9 +183,8 @@ class Laikago:
         return math.sqrt(d.dot(d))
 
     def state(self) -> np.ndarray:
-        return np.concatenate(
-            (self.position, self.orientation, self.linear_velocity, self.angular_velocity, self.q, self.qdot)
-        )
+        return np.array([*self.position, *self.orientation, *self.linear_velocity, *self.angular_velocity, *self._q,
+                         *self._qdot])  # fmt: skip
 
     def show(self) -> None:
         """The robot is a real body: nothing to move for rendering."""
