@@ -130,6 +130,10 @@ def test_export_copies_finished_rows_without_their_resume_state(tmp_path, export
                       "seed0/adversary/heldout/gen1_escapee0.npz", "seed0/reproduce.json"]  # fmt: skip
     assert [(e["role"], e["robot"], e["trainer"]) for e in entries] == [
         ("chaser", "agile", "cmaes-adversarial"), ("escapee", "dotbot", "cmaes-adversarial")]  # fmt: skip
+    # the committed record names each row's folder in the commit, not the machine's run folder
+    record = json.loads((dest / "seed0" / "reproduce.json").read_text())
+    assert {r: run["folder"] for r, run in record["runs"].items()} == {
+        "adversary": str(dest / "seed0" / "adversary"), "cone": str(dest / "seed0" / "cone")}  # fmt: skip
     # a stopped study's unfinished row travels with its resume state, so that it continues
     again = export_results.export_study(out, dest, "chase-escape study", "test machine", in_progress=True)
     cone = dest / "seed0" / "cone"

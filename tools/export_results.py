@@ -78,7 +78,10 @@ def export_run_folder(folder: Path, target: Path, name: str, command: str, machi
     if record.exists() or in_progress:
         target.mkdir(parents=True, exist_ok=True)
     if record.exists():
-        atomic_write_bytes(target / "reproduce.json", json.dumps(status, indent=1).encode())
+        # each row's folder as the commit holds it, not this machine's run folder
+        rows = {row: {**run, "folder": str(target / row)} for row, run in status["runs"].items()}
+        exported = {**status, "runs": rows}
+        atomic_write_bytes(target / "reproduce.json", json.dumps(exported, indent=1).encode())
     if in_progress:
         for row in sorted(
             {*reproduce.CMAES_ROWS, *reproduce.ACTOR_CRITIC_ROWS}
