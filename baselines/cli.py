@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import os
 import signal
 import sys
@@ -167,10 +168,10 @@ def _paper_table(args: argparse.Namespace) -> int:
             result = tables.cross_eval(chasers, tables.escapee_set(args.adversaries), args.episodes, executor,
                                        args.robot, _diagonal(args.diagonal))  # fmt: skip
         elif args.command == "sine":
-            result = tables.sine_test(chasers, args.episodes, executor, args.robot)
+            result = tables.sine_test(chasers, args.episodes, executor, args.robot, target_speed=args.target_speed)
             if args.plot_seeds:
                 png = tables.plot_sine_trajectories(chasers, args.plot_seeds, Path(args.out) / "sine_trajectories.png",
-                                                    args.robot, executor)  # fmt: skip
+                                                    args.robot, executor, args.target_speed)  # fmt: skip
                 note = f"\n\nTrajectories (Fig. 6): {png}"
         else:
             result = tables.unseen_test(chasers, tables.escapee_set(args.escapees), args.episodes, executor, args.robot)
@@ -260,6 +261,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0 (speeds), refused before any work starts."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {value}")
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage mistakes as the CLI's other errors: one line, exit status 2, before any work."""
 
@@ -344,6 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
                                     "column)")  # fmt: skip
     table_cmds[1].add_argument("--plot-seeds", type=int, nargs="*", default=[0, 1, 2, 3],
                                help="sine curves (seeds) to draw as Fig. 6 (none: no plot)")  # fmt: skip
+    table_cmds[1].add_argument("--target-speed", type=positive_float, default=None, metavar="M_PER_S",
+                               help="the targets' speed (default: the paper's 2 m/s; the study's fast sine "
+                                    "test: 2.3)")  # fmt: skip
     table_cmds[2].add_argument("--escapees", action="append", required=True, metavar="ESCAPEES",
                                help="held-out adversaries: a folder of .npz (a run's heldout/), an .npz or "
                                     "a name")  # fmt: skip

@@ -177,6 +177,36 @@ def test_the_three_table_commands_on_committed_policies(tmp_path, capsys):
     assert len(unseen["escapees"]) == 8 and unseen["scenario"] == "unseen"  # 4 held out per generation, 2 generations
 
 
+def test_the_sine_command_runs_the_curves_at_another_target_speed(tmp_path):
+    from chase_escape_baselines.experiments import study
+
+    common = ["sine", "--policy", "pursuit", "--robot", "agile", "--episodes", "2", "--executor", "serial",
+              "--plot-seeds"]  # fmt: skip
+    assert main([*common, "--target-speed", str(study.FAST_SINE.speed), "--out", str(tmp_path / "fast")]) == 0
+    assert main([*common, "--out", str(tmp_path / "paper")]) == 0
+    fast = json.loads((tmp_path / "fast" / "sine.json").read_text())
+    paper = json.loads((tmp_path / "paper" / "sine.json").read_text())
+    assert fast["target_speed"] == 2.3 and "target_speed" not in paper
+    assert "targets at 2.3 m/s" in (tmp_path / "fast" / "sine.md").read_text()
+    from chase_escape import evaluate
+
+    kwargs = paper_tables.chaser_entry("pursuit").env_kwargs("sine", "agile")
+    by_hand = evaluate({**kwargs, "scenario": Sine(speed=2.3)}, "pursuit", None, 2, paper_tables.SINE_SEED)
+    assert fast["rows"]["pursuit"] == by_hand.summary
+    assert fast["rows"]["pursuit"] != paper["rows"]["pursuit"]  # the faster targets change the episodes
+
+
+def test_the_sine_command_refuses_a_target_speed_that_is_not_a_speed(tmp_path, capsys):
+    for bad in ("0", "-1", "nan", "fast"):
+        with pytest.raises(SystemExit) as stop:
+            main(["sine", "--policy", "pursuit", "--robot", "agile", "--target-speed", bad, "--out", str(tmp_path)])
+        assert stop.value.code == 2
+        assert "--target-speed: expected a number > 0" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="only the sine test takes a target speed"):
+        paper_tables.table_ii([paper_tables.chaser_entry("pursuit")], "unseen", ["flee"], 1, None, "agile", 0, "",
+                              target_speed=2.3)  # fmt: skip
+
+
 def test_table_commands_report_bad_input_in_one_line(tmp_path, capsys):
     assert main(["sine", "--policy", f"x={tmp_path / 'missing.npz'}", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err

@@ -7,8 +7,9 @@
   (MADDPG, MATD3, scripted pursuit, ``pi_single``) are normalised by the same diagonal entries.
 - :func:`sine_test` (Table II, top): ``episodes`` sine curves ``y = A sin(w (x - 2))``,
   ``A ~ U[2, 4]``, ``w ~ U[0.1 pi, pi]``, drawn from the fixed seeds ``seed, seed + 1, ...`` (the
-  ``sine`` scenario); fall / catch / escape %, distance, speed, heading error; and Fig. 6-style
-  trajectory plots (:func:`plot_sine_trajectories`).
+  ``sine`` scenario, targets at the paper's 2 m/s or at ``target_speed``); fall / catch /
+  escape %, distance, speed, heading error; and Fig. 6-style trajectory plots
+  (:func:`plot_sine_trajectories`).
 - :func:`unseen_test` (Table II, bottom): ``episodes`` episodes, each against one held-out
   adversary drawn at random and placed at random in front of the chaser (the ``unseen``
   scenario: the ``learned`` cone placement, a catch ends the episode).
@@ -34,7 +35,7 @@ import numpy as np
 
 from chase_escape.core.checkpoint import atomic_write_bytes
 from chase_escape.core.metrics import summarize
-from chase_escape.core.scenarios import scenario_config
+from chase_escape.core.scenarios import Sine, scenario_config
 from chase_escape.robots import CHASERS, KINEMATIC_CHASERS, chaser_spec
 from chase_escape.runtime.evaluation import evaluation_tasks
 
@@ -196,20 +197,35 @@ def cross_eval(chasers: Sequence[ChaserEntry], adversaries: Sequence[str], episo
 
 
 def table_ii(chasers: Sequence[ChaserEntry], scenario: str, escapees: Any, episodes: int, executor: Any,
-             robot: str | None, seed: int, desc: str) -> dict[str, Any]:  # fmt: skip
+             robot: str | None, seed: int, desc: str, target_speed: float | None = None) -> dict[str, Any]:  # fmt: skip
     robot = table_robot(chasers, robot)
-    entries = [(c.label, evaluation_tasks(c.env_kwargs(scenario, robot), c.spec, escapees, episodes, seed))
-               for c in chasers]  # fmt: skip
+    entries = [(c.label, evaluation_tasks(_table_kwargs(c, scenario, robot, target_speed), c.spec, escapees,
+                                          episodes, seed)) for c in chasers]  # fmt: skip
     results = _run_entries(entries, _executor(executor), desc)
-    return {"robot": robot, "scenario": scenario, "episodes": episodes, "seed": seed,
+    speed = {} if target_speed is None else {"target_speed": target_speed}
+    return {"robot": robot, "scenario": scenario, **speed, "episodes": episodes, "seed": seed,
             "escapees": escapees, "chasers": [c.__dict__ for c in chasers],
             "rows": {label: summarize(eps) for label, eps in results.items()}}  # fmt: skip
 
 
+def _table_kwargs(chaser: ChaserEntry, scenario: str, robot: str, target_speed: float | None) -> dict[str, Any]:
+    """``chaser``'s env keywords in ``scenario``; the sine targets at ``target_speed`` where given
+    (the episodes as long as the paper's)."""
+    kwargs = chaser.env_kwargs(scenario, robot)
+    if target_speed is None:
+        return kwargs
+    if scenario != "sine":
+        raise ValueError(f"target_speed: only the sine test takes a target speed, not {scenario!r}")
+    if not (isinstance(target_speed, (int, float)) and math.isfinite(target_speed) and target_speed > 0):
+        raise ValueError(f"target_speed: expected a positive number of m/s, got {target_speed!r}")
+    return {**kwargs, "scenario": Sine(speed=float(target_speed))}
+
+
 def sine_test(chasers: Sequence[ChaserEntry], episodes: int = 100, executor: Any = None, robot: str | None = None,
-              seed: int = SINE_SEED) -> dict[str, Any]:  # fmt: skip
-    """Table II, top: the sine-curve targets (module docstring)."""
-    return table_ii(chasers, "sine", None, episodes, executor, robot, seed, "Table II (sine curves)")
+              seed: int = SINE_SEED, target_speed: float | None = None) -> dict[str, Any]:  # fmt: skip
+    """Table II, top: the sine-curve targets (module docstring), at ``target_speed`` m/s if given
+    (the study's fast sine test: 2.3 m/s) instead of the paper's 2."""
+    return table_ii(chasers, "sine", None, episodes, executor, robot, seed, "Table II (sine curves)", target_speed)
 
 
 def unseen_test(chasers: Sequence[ChaserEntry], escapees: Sequence[str], episodes: int = 100, executor: Any = None,
@@ -265,13 +281,15 @@ def table_ii_markdown(result: dict[str, Any]) -> str:
     lines = ["| chaser | " + " | ".join(h for _, h, _ in TABLE_II) + " |", "|---" * (len(TABLE_II) + 1) + "|"]
     lines += [f"| {r} | " + " | ".join(cells[k][r] for k, _, _ in TABLE_II) + " |" for r in rows]
     lines.append("")
-    lines.append(f"{result['episodes']} episodes per chaser ({result['scenario']}), robot {result['robot']}; "
+    speed = f", targets at {result['target_speed']:g} m/s" if "target_speed" in result else ""
+    lines.append(f"{result['episodes']} episodes per chaser ({result['scenario']}{speed}), robot {result['robot']}; "
                  "rates in %, distance in m, speed in m/s, θ in rad.")  # fmt: skip
     return "\n".join(lines)
 
 
 def plot_sine_trajectories(chasers: Sequence[ChaserEntry], seeds: Sequence[int], path: str | Path,
-                           robot: str | None = None, executor: Any = None) -> Path:  # fmt: skip
+                           robot: str | None = None, executor: Any = None,
+                           target_speed: float | None = None) -> Path:  # fmt: skip
     """Fig. 6: one panel per sine curve (seed), every chaser's track on it; the target's path
     dotted; a dot where the chaser caught the target, a cross where it fell or the target escaped."""
     import matplotlib
@@ -284,7 +302,7 @@ def plot_sine_trajectories(chasers: Sequence[ChaserEntry], seeds: Sequence[int],
 
     robot = table_robot(chasers, robot)
     tasks = [
-        EpisodeTask(c.env_kwargs("sine", robot), EpisodeSpec(c.spec, None, int(s)), record=True)
+        EpisodeTask(_table_kwargs(c, "sine", robot, target_speed), EpisodeSpec(c.spec, None, int(s)), record=True)
         for s in seeds
         for c in chasers
     ]

@@ -38,7 +38,6 @@ from typing import Any
 
 from chase_escape.core.checkpoint import atomic_write_bytes
 from chase_escape.core.scenarios import Sine
-from chase_escape.runtime.evaluation import evaluate
 
 from . import paper_tables, reproduce, statistics
 from .best_response import PRESETS, BestResponseConfig, exploitability
@@ -108,10 +107,10 @@ ACTOR_CRITIC_EPISODES = {"maddpg": 640, "matd3": 400}
 
 
 def fast_sine_test(entry: paper_tables.ChaserEntry, robot: str, episodes: int, executor: Any) -> dict[str, Any]:
-    """The paper's sine test with the targets at ``FAST_SINE``'s speed: the evaluation summary."""
-    kwargs = entry.env_kwargs("sine", robot)
-    return evaluate({**kwargs, "scenario": FAST_SINE}, entry.spec, None, episodes, paper_tables.SINE_SEED,
-                    executor).summary  # fmt: skip
+    """The paper's sine test with the targets at ``FAST_SINE``'s speed (``chase-escape sine
+    --target-speed 2.3``): the evaluation summary."""
+    result = paper_tables.sine_test([entry], episodes, executor, robot, target_speed=FAST_SINE.speed)
+    return result["rows"][entry.label]
 
 
 def best_response_test(entry: paper_tables.ChaserEntry, robot: str, seed: int, br: BestResponseConfig,
