@@ -197,7 +197,8 @@ def _diagonal(items: list[str]) -> dict[str, str] | None:
 
 def _reproduce(args: argparse.Namespace) -> int:
     reproduce = _baselines_module("reproduce")
-    print(reproduce.reproduce(args.out, args.robot, args.episodes, args.budget_scale, args.set, args.seed))
+    rows = None if args.rows is None else [r.strip() for r in args.rows.split(",") if r.strip()]
+    print(reproduce.reproduce(args.out, args.robot, args.episodes, args.budget_scale, args.set, args.seed, rows))
     return 0
 
 
@@ -371,6 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help="multiply the CMA-ES iterations by this (e.g. 0.1 to try it; the actor-critic "
                               "runs follow pi_adversary's wall-clock)")  # fmt: skip
     rep_cmd.add_argument("--seed", type=int, default=0)
+    rep_cmd.add_argument("--rows", default=None, metavar="ROWS",
+                         help="train only these rows, comma-separated (cone, circular, zigzag, single, adversary, "
+                              "maddpg, matd3; default: all); the tables cover every row trained in --out")  # fmt: skip
     rep_cmd.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                          help="override a field of every CMA-ES run's config")  # fmt: skip
     rep_cmd.set_defaults(func=_reproduce)

@@ -268,6 +268,28 @@ def test_reproduce_trains_every_row_then_writes_the_tables_and_a_second_call_ret
     assert checkpoint_times() == before
 
 
+@pytest.mark.slow
+def test_reproduce_trains_only_the_rows_asked_for_and_refuses_rows_the_tables_cannot_test(tmp_path, capsys):
+    tiny = ["chase_iterations=1,1,1", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
+            "chase_rollouts=1", "escapees_per_generation=2", "heldout_per_generation=1", "max_steps=100",
+            "eval_episodes=2", "executor=serial"]  # fmt: skip
+    sets = [f"--set={item}" for item in tiny]
+    common = ["reproduce", "--robot", "agile", "--episodes", "2", "--out", str(tmp_path), *sets]
+    assert main([*common, "--rows", "cone"]) == 2  # no pi_adversary to test it against
+    assert "add 'adversary' to ['cone']" in capsys.readouterr().err and not (tmp_path / "cone").exists()
+    assert main([*common, "--rows", "adversary,cone"]) == 0
+    status = json.loads((tmp_path / "reproduce.json").read_text())
+    assert set(status["runs"]) == {"adversary", "cone"} and all(r["finished"] for r in status["runs"].values())
+    sine = json.loads((tmp_path / "tables" / "sine.json").read_text())
+    assert set(sine["rows"]) == {"pi_adversary", "pi_cone", "pursuit"}
+    # with pi_adversary trained in the folder, another row alone is trained and tabled beside it
+    assert main([*common, "--rows", "circular"]) == 0
+    assert set(json.loads((tmp_path / "reproduce.json").read_text())["runs"]) == {"adversary", "cone", "circular"}
+    assert "pi_circular" in json.loads((tmp_path / "tables" / "sine.json").read_text())["rows"]
+    assert main([*common, "--rows", "dance"]) == 2
+    assert "rows: expected some of" in capsys.readouterr().err
+
+
 def test_a_table_row_runs_the_laikago_its_policy_was_trained_on(tmp_path):
     from chase_escape.policies.mlp import MLPPolicy
     from chase_escape.robots import LaikagoConfig

@@ -193,12 +193,18 @@ def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any =
 
 
 def reproduce(out: str | Path, robot: str = "agile", episodes: int = 100, budget_scale: float = 1.0,
-              overrides: Sequence[str] = (), seed: int = 0) -> str:  # fmt: skip
-    """:func:`train_all`, then :func:`run_tables` on the pool executor; the printed report."""
+              overrides: Sequence[str] = (), seed: int = 0, rows: Sequence[str] | None = None) -> str:  # fmt: skip
+    """:func:`train_all` (``rows``: only these), then :func:`run_tables` on the pool executor for
+    every row trained under ``out``; the printed report. The tables test against pi_adversary's
+    escapees, so ``rows`` without ``adversary`` is refused before any training unless ``out``
+    holds a trained pi_adversary."""
     from chase_escape.runtime.executors import make_executor
 
+    if rows is not None and "adversary" not in rows and not (Path(out) / "adversary" / "chaser.npz").exists():
+        raise ValueError(f"rows: the tables test every row against pi_adversary's ensemble and held-out escapees, "
+                         f"and {out} has no trained adversary row; add 'adversary' to {list(rows)}")  # fmt: skip
     t0 = time.perf_counter()
-    status = train_all(out, robot, budget_scale, overrides, seed)
+    status = train_all(out, robot, budget_scale, overrides, seed, rows=rows)
     executor = make_executor("pool", workers=status["cmaes_config"]["workers"])
     try:
         text = run_tables(out, robot, episodes, executor)
