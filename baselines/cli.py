@@ -197,7 +197,7 @@ def _diagonal(items: list[str]) -> dict[str, str] | None:
 
 def _reproduce(args: argparse.Namespace) -> int:
     reproduce = _baselines_module("reproduce")
-    rows = None if args.rows is None else [r.strip() for r in args.rows.split(",") if r.strip()]
+    rows = None if args.rows is None else comma_names(args.rows)
     print(reproduce.reproduce(args.out, args.robot, args.episodes, args.budget_scale, args.set, args.seed, rows))
     return 0
 
@@ -205,7 +205,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _study(args: argparse.Namespace) -> int:
     study = _baselines_module("study")
     seeds = study.parse_seeds(args.seeds)
-    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    variants = comma_names(args.variants)
     variant_seeds = None if args.variant_seeds is None else study.parse_seeds(args.variant_seeds)
     print(study.run_study(args.out, args.robot, seeds, args.budget_scale, args.set, args.episodes,
                           args.best_response, args.workers, variants, variant_seeds))  # fmt: skip
@@ -215,7 +215,7 @@ def _study(args: argparse.Namespace) -> int:
 def _budget_curve(args: argparse.Namespace) -> int:
     study, curve = _baselines_module("study"), _baselines_module("budget_curve")
     seeds = study.parse_seeds(args.seeds)
-    rows = [r.strip() for r in args.rows.split(",") if r.strip()]
+    rows = comma_names(args.rows)
     try:
         scales = [float(x) for x in args.scales.split(",")]
     except ValueError:
@@ -260,6 +260,11 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
     return value
+
+
+def comma_names(text: str) -> list[str]:
+    """``"a, b,,c"`` -> ``["a", "b", "c"]``: a comma-separated option's names, blanks dropped."""
+    return [name.strip() for name in text.split(",") if name.strip()]
 
 
 def positive_float(text: str) -> float:
