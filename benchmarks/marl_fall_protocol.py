@@ -51,6 +51,14 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
     "escape": {"mode": "escape", "fall_penalty": 0.0, "fall_time_penalty": 0.0},
     "long_episodes": {"mode": "chase", "fall_penalty": 0.0, "fall_time_penalty": 0.0, "max_steps": 1000},
 }
+#: the learners: ``name: (trainer, settings beyond its defaults)``; ``matd3_one_critic`` is MATD3
+#: without its twin critics' minimum (target smoothing and delayed actor updates kept), to tell
+#: which of MATD3's three settings makes it fall where MADDPG does not
+ALGOS: dict[str, tuple[str, dict[str, Any]]] = {
+    "maddpg": ("maddpg", {}),
+    "matd3": ("matd3", {}),
+    "matd3_one_critic": ("matd3", {"n_critics": 1}),
+}
 #: ``chaser``: the chaser alone learns, against ``flee``; ``both``: both agents learn (MARL)
 TASKS = {"chaser": {"escapee_learns": False, "escapee": "flee"}, "both": {"escapee_learns": True}}
 COMMON = {"chaser": "agile", "eval_every": 10**6}
@@ -80,9 +88,10 @@ def train_one(job: tuple[str, str, int, int, str, str, int]) -> dict[str, Any]:
     done = run_dir / "protocol_result.json"
     if done.exists():
         return json.loads(done.read_text())
-    cfg = config_for(algo, **COMMON, **TASKS[task], **PROTOCOLS[protocol], seed=seed, total_steps=total_steps,
-                     num_envs=num_envs)  # fmt: skip
-    trainer = MATD3Trainer(algo, cfg, run_dir, resume=(run_dir / "checkpoint.npz").exists())
+    trainer_name, settings = ALGOS[algo]
+    cfg = config_for(trainer_name, **COMMON, **TASKS[task], **PROTOCOLS[protocol], **settings, seed=seed,
+                     total_steps=total_steps, num_envs=num_envs)  # fmt: skip
+    trainer = MATD3Trainer(trainer_name, cfg, run_dir, resume=(run_dir / "checkpoint.npz").exists())
     try:
         trainer.train()
         s = trainer.state
@@ -147,9 +156,8 @@ def export(out: str, dest: str, command: str, machine: str, manifest: str = "doc
 
     src, target = Path(out), Path(dest)
     target.mkdir(parents=True, exist_ok=True)
-    for name in ("results.json", "results.md", "results_both.json", "results_both.md"):
-        if (src / name).exists():
-            shutil.copy2(src / name, target / name)
+    for path in sorted(src.glob("results*.json")) + sorted(src.glob("results*.md")):
+        shutil.copy2(path, target / path.name)
     entries = []
     for done in sorted(src.glob("*/protocol_result.json")):
         row, run = json.loads(done.read_text()), done.parent
@@ -159,8 +167,9 @@ def export(out: str, dest: str, command: str, machine: str, manifest: str = "doc
         path = str(target / run.name / "chaser.npz")
         who = "the chaser alone, against flee" if row.get("task", "chaser") == "chaser" else "both agents learning"
         entries.append({"name": f"fall protocol {row['protocol']}, {row['algo']}, seed {row['seed']} ({who})",
-                        "path": path, "role": "chaser", "robot": "agile", "trainer": row["algo"],
-                        "preset": f"defaults + benchmarks/marl_fall_protocol.py PROTOCOLS[{row['protocol']!r}]",
+                        "path": path, "role": "chaser", "robot": "agile", "trainer": ALGOS[row["algo"]][0],
+                        "preset": f"defaults + benchmarks/marl_fall_protocol.py PROTOCOLS[{row['protocol']!r}]"
+                                  f" and ALGOS[{row['algo']!r}]",
                         "command": command, "env_steps": row["env_steps"], "updates": row["updates"],
                         "wall_clock_s": row["seconds"], "machine": machine})  # fmt: skip
     add_to_manifest(entries, manifest)
@@ -176,6 +185,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--task", default="chaser", choices=list(TASKS), help="chaser: it alone learns; both: MARL")
     parser.add_argument("--num-envs", type=int, default=0, help="0: the single env; N: N batched games")
+    parser.add_argument("--results", default="", help="name of the results files (default: results, results_both)")
     parser.add_argument("--export", metavar="DEST", help="copy the finished runs into DEST and list them")
     parser.add_argument("--command", default="", help="with --export: the command that made the runs")
     parser.add_argument("--machine", default="2-core development machine, no GPU", help="with --export")
@@ -185,6 +195,10 @@ def main() -> None:
         return
     seeds = [int(s) for s in args.seeds.split(",")]
     algos, protocols = args.algos.split(","), args.protocols.split(",")
+    unknown = [a for a in algos if a not in ALGOS] + [p for p in protocols if p not in PROTOCOLS]
+    if unknown:
+        raise SystemExit(f"--algos / --protocols: expected some of {sorted(ALGOS)} / {sorted(PROTOCOLS)}, "
+                         f"got {unknown}")  # fmt: skip
     jobs = [(a, p, s, args.total_steps, args.out, args.task, args.num_envs) for a in algos for p in protocols
             for s in seeds]  # fmt: skip
     Path(args.out).mkdir(parents=True, exist_ok=True)
@@ -198,7 +212,7 @@ def main() -> None:
             f"ending the episode (per seed: catch % / fall % of these), and over {TEST_EPISODES} of 4 s, the "
             f"training episodes' length (`4 s`: catch %, fall %, mean Eq. 1 return).\n\n"
             f"{table(rows)}\n")  # fmt: skip
-    name = "results" if args.task == "chaser" else f"results_{args.task}"
+    name = args.results or ("results" if args.task == "chaser" else f"results_{args.task}")
     (Path(args.out) / f"{name}.json").write_text(json.dumps(rows, indent=1))
     (Path(args.out) / f"{name}.md").write_text(text)
     print(text)

@@ -93,6 +93,25 @@ def test_reproduce_trains_only_the_rows_asked_for(tmp_path):
         reproduce.train_all(tmp_path, "agile", overrides=tiny, rows=["maddpg"])
 
 
+def test_actor_critic_rows_take_a_budget_in_env_steps_and_their_own_settings(tmp_path):
+    """The study's way: a budget in env steps (scaled with the CMA-ES budgets), which episodes
+    that falls cut short cannot shrink, and settings for those rows alone (the batched game)."""
+    steps = {"maddpg": 300, "matd3": 200}
+    extra = ["num_envs=3", "learning_starts=50", "batch_size=32", "eval_every=1000", "eval_episodes=1"]
+    status = reproduce.train_all(tmp_path, "agile", budget_scale=0.5, actor_critic_steps=steps,
+                                 rows=["maddpg", "matd3"], actor_critic_overrides=extra)  # fmt: skip
+    for row, n in steps.items():
+        run = status["runs"][row]
+        assert run["finished"] and run["env_steps"] == n // 2 and run["updates"] > 0
+        config = json.loads((tmp_path / row / "run.json").read_text())["config"]
+        assert config["num_envs"] == 3 and config["total_steps"] == n // 2 and config["max_seconds"] == 0
+        assert config["mode"] == reproduce.ACTOR_CRITIC_MODE == "escape"
+    assert status["actor_critic_steps"] == steps and status["actor_critic_overrides"] == extra
+    with pytest.raises(ValueError, match="--set: expected FIELD=VALUE"):
+        reproduce.train_all(tmp_path / "bad", "agile", actor_critic_steps=steps, rows=["maddpg"],
+                            actor_critic_overrides=["num_env=3"])  # fmt: skip
+
+
 def test_the_cli_refuses_bad_scales_in_one_line(tmp_path, capsys):
     from chase_escape_baselines.cli import main
 

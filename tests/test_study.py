@@ -150,6 +150,23 @@ def test_export_copies_finished_rows_without_their_resume_state(tmp_path, export
     assert sorted(p.name for p in (dest / "seed1").rglob("*")) == ["adversary", "checkpoint.npz"]
 
 
+def test_export_gives_the_actor_critic_rows_their_own_settings_and_updates(tmp_path, export_results):
+    out = tmp_path / "study"
+    folder = out / "seed0" / "maddpg"
+    folder.mkdir(parents=True)
+    rng = np.random.default_rng(2)
+    MLPPolicy.random(5, 2, rng).save(folder / "chaser.npz")
+    MLPPolicy.random(3, 2, rng).save(folder / "escapee.npz")
+    run = {"algo": "maddpg", "finished": True, "env_steps": 700, "updates": 350, "wall_clock_s": 2.0}
+    status = {"robot": "agile", "seed": 0, "runs": {"maddpg": run}, "actor_critic_overrides": ["num_envs=16"]}
+    (out / "seed0" / "reproduce.json").write_text(json.dumps(status))
+    entries = export_results.export_study(out, tmp_path / "commit", "chase-escape study", "test machine")
+    assert [(e["role"], e["preset"], e["env_steps"], e["updates"]) for e in entries] == [
+        ("chaser", "maddpg defaults + num_envs=16", 700, 350),
+        ("escapee", "maddpg defaults + num_envs=16", 700, 350),
+    ]
+
+
 def test_a_variant_is_compared_with_every_row_in_pi_adversarys_place(tmp_path):
     for seed, (adv, cone, pfsp) in enumerate([(70.0, 60.0, 90.0), (80.0, 65.0, 85.0), (75.0, 50.0, 95.0)]):
         _write(tmp_path, "pi_adversary", seed, unseen_pooled=adv)

@@ -96,14 +96,20 @@ def export_run_folder(folder: Path, target: Path, name: str, command: str, machi
             continue
         shutil.rmtree(target / row, ignore_errors=True)
         shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*EXPORT_SKIP))
+        if row in reproduce.ACTOR_CRITIC_ROWS:  # their defaults, not the CMA-ES preset, and their gradient updates
+            settings = status.get("actor_critic_overrides", [])
+            row_preset = f"{run['algo']} defaults" + (f" + {', '.join(settings)}" if settings else "")
+            extra = {"updates": run["updates"]} if "updates" in run else {}
+        else:
+            row_preset, extra = f"{status['robot']} {preset}", {}
         for npz in sorted((target / row).rglob("*.npz")):
             role = "escapee" if npz.parent.name in ("ensemble", "heldout") or "escapee" in npz.name else "chaser"
             robot = "dotbot" if role == "escapee" else status["robot"]
             entries.append({"name": f"{name}, seed {status['seed']}, {row}: {npz.relative_to(target / row)}",
                             "path": str(npz), "role": role, "robot": robot,
-                            "trainer": run["algo"], "preset": f"{status['robot']} {preset}",
-                            "command": command, "env_steps": run["env_steps"], "wall_clock_s": run["wall_clock_s"],
-                            "machine": machine})  # fmt: skip
+                            "trainer": run["algo"], "preset": row_preset,
+                            "command": command, "env_steps": run["env_steps"], **extra,
+                            "wall_clock_s": run["wall_clock_s"], "machine": machine})  # fmt: skip
     return entries
 
 

@@ -10,7 +10,8 @@ row                trainer                 what it trains against
 ``single``         ``cmaes-single``        Algorithm 1, each generation against its newest adversary
 ``adversary``      ``cmaes-adversarial``   Algorithm 1 against the adversary ensemble
 ``maddpg``         ``maddpg``              both agents learning, for pi_adversary's wall-clock,
-                                           control at 50 Hz, episodes as long as the CMA-ES rows
+                                           control at 50 Hz, episodes as long as the CMA-ES rows,
+                                           trained in escape mode (``ACTOR_CRITIC_MODE``)
 ``matd3``          ``matd3``               the same with MATD3
 ``pursuit``        none (scripted)         pure pursuit at full speed (kinematic chasers only)
 =================  ======================  ====================================================
@@ -47,6 +48,11 @@ ACTOR_CRITIC_ROWS = ("maddpg", "matd3")
 ROBOT_PRESETS = {"agile": "agile", "laikago": "small"}
 #: simulation steps per actor-critic step (MATD3's default: control at 50 Hz)
 ACTOR_CRITIC_REPEAT = 10
+#: the actor-critic rows' training episodes: a fallen chaser lies there until the time limit and
+#: keeps collecting Eq. 1's terms. Under the paper's rule (``chase``: a fall ends the episode) both
+#: agents' learners teach the chaser to fall at once, which ends the progress losses an untrained
+#: chaser collects (docs/marl.md). Their evaluations, and every table, use the tests' rule.
+ACTOR_CRITIC_MODE = "escape"
 
 
 def cmaes_config(robot: str, budget_scale: float = 1.0, overrides: Sequence[str] = (), seed: int = 0) -> Any:
@@ -101,19 +107,25 @@ def _train(algo: str, cfg: Any, run_dir: Path) -> dict[str, Any]:
     try:
         finished = trainer.train()  # every trainer saves its policies as it stops
         state = trainer.state
-        return {"algo": algo, "finished": bool(finished), "env_steps": int(state.steps),
-                "wall_clock_s": round(float(state.seconds), 1), "folder": str(run_dir)}  # fmt: skip
+        record = {"algo": algo, "finished": bool(finished), "env_steps": int(state.steps),
+                  "wall_clock_s": round(float(state.seconds), 1), "folder": str(run_dir)}  # fmt: skip
+        if hasattr(state, "learner"):  # the actor-critics: their gradient updates too
+            record["updates"] = int(state.learner.updates)
+        return record
     finally:
         trainer.close()
 
 
 def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, overrides: Sequence[str] = (),
-              seed: int = 0, actor_critic_episodes: dict[str, int] | None = None,
-              rows: Sequence[str] | None = None) -> dict[str, Any]:  # fmt: skip
+              seed: int = 0, actor_critic_steps: dict[str, int] | None = None, rows: Sequence[str] | None = None,
+              actor_critic_overrides: Sequence[str] = ()) -> dict[str, Any]:  # fmt: skip
     """Train every row that has not finished yet (module docstring); returns ``reproduce.json``.
-    ``actor_critic_episodes`` (``{"maddpg": n, ...}``) gives those rows a budget in episodes instead of
-    pi_adversary's wall-clock, so that a busy machine changes how long they take, not what they learn.
-    ``rows``: only these (names of ``CMAES_ROWS`` / ``ACTOR_CRITIC_ROWS``; ``None``: every row)."""
+    ``actor_critic_steps`` (``{"maddpg": n, ...}``) gives those rows a budget in env steps (scaled by
+    ``budget_scale``) instead of pi_adversary's wall-clock, so that a busy machine changes how long
+    they take, not what they learn, and falls that shorten episodes do not shorten it;
+    ``actor_critic_overrides`` (``FIELD=VALUE``) are further settings of those rows (``num_envs=16``:
+    the batched game). ``rows``: only these (names of ``CMAES_ROWS`` / ``ACTOR_CRITIC_ROWS``;
+    ``None``: every row)."""
     known = (*CMAES_ROWS, *ACTOR_CRITIC_ROWS)
     wanted = set(known if rows is None else rows)
     if wanted - set(known) or not wanted:
@@ -126,8 +138,10 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     _check_same_config(out, status, recorded)
     status.update(robot=robot, budget_scale=budget_scale, overrides=list(overrides), seed=seed,
                   cmaes_config=recorded)  # fmt: skip
-    if actor_critic_episodes:
-        status["actor_critic_episodes"] = dict(actor_critic_episodes)
+    if actor_critic_steps:
+        status["actor_critic_steps"] = dict(actor_critic_steps)
+    if actor_critic_overrides:
+        status["actor_critic_overrides"] = list(actor_critic_overrides)
     # pi_adversary first: the actor-critic runs get its wall-clock
     for row in ("adversary", "cone", "circular", "zigzag", "single"):
         if row not in wanted or status["runs"].get(row, {}).get("finished"):
@@ -140,13 +154,13 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
             continue
         # episodes as long in simulated time as the CMA-ES rows'
         ac_steps = max(1, round(cfg.max_steps * cfg.action_repeat / ACTOR_CRITIC_REPEAT))
-        if actor_critic_episodes:
+        if actor_critic_steps:
             limit = {
-                "episodes": max(1, round(actor_critic_episodes[row] * budget_scale)),
+                "total_steps": max(1, round(actor_critic_steps[row] * budget_scale)),
                 "max_seconds": 0.0,
-                "total_steps": 0,
+                "episodes": 0,
             }
-            print(f"== {row}: {limit['episodes']} episodes ({robot})", flush=True)
+            print(f"== {row}: {limit['total_steps']} env steps ({robot})", flush=True)
         else:
             if "adversary" not in status["runs"]:
                 raise ValueError(f"{row}: trains for pi_adversary's wall-clock; train the adversary row first")
@@ -154,7 +168,8 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
             limit = {"episodes": 0, "max_seconds": budget, "total_steps": 0}
             print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
         ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, action_repeat=ACTOR_CRITIC_REPEAT,
-                                 max_steps=ac_steps, **limit)  # fmt: skip
+                                 max_steps=ac_steps, mode=ACTOR_CRITIC_MODE, **limit)  # fmt: skip
+        ac = ac.override(list(actor_critic_overrides))
         status["runs"][row] = _train(row, ac, out / row)
         _save_status(out, status)
     return status

@@ -9,8 +9,9 @@ where no single run can tune to, aggregated with intervals (:mod:`.statistics`).
       evaluations/<row>_seed<s>.json    one per chaser, written once (a rerun skips it)
       aggregate.json, aggregate.md, aggregate.png   rebuilt from the folders alone
 
-The rows train with the robot's preset and ``STUDY_OVERRIDES``; MADDPG / MATD3 with
-``ACTOR_CRITIC_EPISODES``. Per chaser (``pi_<row>`` of seed ``s``, and scripted pursuit):
+The rows train with the robot's preset and ``STUDY_OVERRIDES``; MADDPG / MATD3 with a budget in
+env steps, ``ACTOR_CRITIC_STEPS``, on the batched game (``ACTOR_CRITIC_OVERRIDES``). Per chaser
+(``pi_<row>`` of seed ``s``, and scripted pursuit):
 
 - ``unseen_pooled``: catch rate (%) in the held-out test against the **pooled held-out adversaries
   of every seed** (each episode draws one), so a chaser meets the other seeds' adversaries as well
@@ -100,10 +101,22 @@ VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "pfsp": ("adversary", ("ensemble_sampling=pfsp",)),
     "escape_mode": ("circular", ("chase_mode=escape", "fall_penalty=0", "fall_time_penalty=0")),
 }
-#: MADDPG / MATD3 budgets in episodes (scaled by ``--budget-scale``): what each reached in
-#: pi_adversary's 443 s of training on the idle 2-core machine (docs/results/agile_reproduction_360_seed1),
-#: fixed so that a busy machine changes the study's wall-clock, not its results
-ACTOR_CRITIC_EPISODES = {"maddpg": 640, "matd3": 400}
+#: MADDPG / MATD3 budgets in env steps (scaled by ``--budget-scale``): what each reached in
+#: pi_adversary's 442.6 s of training (docs/results/agile_reproduction_360_seed1) with the settings
+#: below, both agents learning, the two measured side by side on the 2-core machine (docs/marl.md);
+#: fixed so that a busy machine changes the study's wall-clock, not its results, and so that falls,
+#: which shorten episodes, cannot shorten the budget
+ACTOR_CRITIC_STEPS = {"maddpg": 95_120, "matd3": 87_993}
+#: the actor-critic rows' settings beyond reproduce's on the agile chaser: 16 games side by side in
+#: the batched game (one actor forward for all, 16 transitions stored per step; updates per env step
+#: unchanged), and an evaluation every 10th round of 16 episodes
+ACTOR_CRITIC_OVERRIDES = ("num_envs=16", "eval_every=160")
+
+
+def actor_critic_overrides(robot: str) -> tuple[str, ...]:
+    """``ACTOR_CRITIC_OVERRIDES`` where the batched game has the robot (the kinematic chasers); none
+    for the Laikago, whose actor-critics collect from the single env."""
+    return ACTOR_CRITIC_OVERRIDES if robot == "agile" else ()
 
 
 def fast_sine_test(entry: paper_tables.ChaserEntry, robot: str, episodes: int, executor: Any) -> dict[str, Any]:
@@ -219,7 +232,8 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
     try:
         for seed in seeds:
             print(f"=== seed {seed}", flush=True)
-            reproduce.train_all(out / f"seed{seed}", robot, budget_scale, overrides, seed, ACTOR_CRITIC_EPISODES)
+            reproduce.train_all(out / f"seed{seed}", robot, budget_scale, overrides, seed, ACTOR_CRITIC_STEPS,
+                                actor_critic_overrides=actor_critic_overrides(robot))  # fmt: skip
             for name in variants if variant_seeds is None or seed in variant_seeds else ():
                 row, extra = VARIANTS[name]
                 print(f"=== variant {name} of seed {seed}", flush=True)
@@ -343,7 +357,8 @@ def _plot(summary: dict[str, Any], path: Path) -> None:
 
 
 __all__ = [
-    "ACTOR_CRITIC_EPISODES",
+    "ACTOR_CRITIC_OVERRIDES",
+    "ACTOR_CRITIC_STEPS",
     "METRICS",
     "SCRIPTED_UNSEEN",
     "STUDY_OVERRIDES",
