@@ -160,10 +160,11 @@ def test_export_gives_the_actor_critic_rows_their_own_settings_and_updates(tmp_p
     run = {"algo": "maddpg", "finished": True, "env_steps": 700, "updates": 350, "wall_clock_s": 2.0}
     status = {"robot": "agile", "seed": 0, "runs": {"maddpg": run}, "actor_critic_overrides": ["num_envs=16"]}
     (out / "seed0" / "reproduce.json").write_text(json.dumps(status))
+    (folder / "run.json").write_text(json.dumps({"algo": "maddpg", "config": {"mode": "escape"}}))
     entries = export_results.export_study(out, tmp_path / "commit", "chase-escape study", "test machine")
     assert [(e["role"], e["preset"], e["env_steps"], e["updates"]) for e in entries] == [
-        ("chaser", "maddpg defaults + num_envs=16", 700, 350),
-        ("escapee", "maddpg defaults + num_envs=16", 700, 350),
+        ("chaser", "maddpg defaults, escape mode + num_envs=16", 700, 350),
+        ("escapee", "maddpg defaults, escape mode + num_envs=16", 700, 350),
     ]
 
 

@@ -98,7 +98,10 @@ def export_run_folder(folder: Path, target: Path, name: str, command: str, machi
         shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*EXPORT_SKIP))
         if row in reproduce.ACTOR_CRITIC_ROWS:  # their defaults, not the CMA-ES preset, and their gradient updates
             settings = status.get("actor_critic_overrides", [])
-            row_preset = f"{run['algo']} defaults" + (f" + {', '.join(settings)}" if settings else "")
+            config = folder / row / "run.json"
+            mode = json.loads(config.read_text())["config"].get("mode") if config.exists() else None
+            row_preset = (f"{run['algo']} defaults" + (f", {mode} mode" if mode else "")
+                          + (f" + {', '.join(settings)}" if settings else ""))  # fmt: skip
             extra = {"updates": run["updates"]} if "updates" in run else {}
         else:
             row_preset, extra = f"{status['robot']} {preset}", {}
