@@ -17,13 +17,12 @@ episodes, mean episode length, and every evaluation's catch and fall rates) and 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import multiprocessing as mp
 from pathlib import Path
 from typing import Any
 
-from chase_escape_baselines.algorithms import default_config, make_algorithm
+from chase_escape_baselines.algorithms import make_algorithm
 from chase_escape_baselines.common.checkpoint_format import has_checkpoint
 from chase_escape_baselines.experiments import reproduce, study
 
@@ -31,13 +30,11 @@ from chase_escape_baselines.experiments import reproduce, study
 def train_for_seconds(job: tuple[str, str, float, str]) -> dict[str, Any]:
     algo, mode, seconds, out = job
     cmaes = reproduce.cmaes_config("agile", 1.0, study.STUDY_OVERRIDES, 0)
-    max_steps = max(1, round(cmaes.max_steps * cmaes.action_repeat / reproduce.ACTOR_CRITIC_REPEAT))
-    repeat = reproduce.ACTOR_CRITIC_REPEAT
-    cfg = dataclasses.replace(default_config(algo), chaser="agile", seed=0, action_repeat=repeat, max_steps=max_steps,
-                              mode=mode, episodes=0, total_steps=0, max_seconds=seconds)  # fmt: skip
+    limit = {"episodes": 0, "total_steps": 0, "max_seconds": seconds}
+    cfg = reproduce.actor_critic_config(algo, "agile", cmaes, 0, limit,
+                                        [*study.actor_critic_overrides("agile"), f"mode={mode}"])  # fmt: skip
     run_dir = Path(out) / f"{algo}_{mode}"
-    trainer = make_algorithm(algo, cfg.override(list(study.ACTOR_CRITIC_OVERRIDES)), run_dir,
-                             resume=has_checkpoint(run_dir))  # fmt: skip
+    trainer = make_algorithm(algo, cfg, run_dir, resume=has_checkpoint(run_dir))
     try:
         trainer.train()
         s = trainer.state

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from chase_escape.core.checkpoint import atomic_write_bytes
+from chase_escape_baselines.algorithms import read_run
 from chase_escape_baselines.common.checkpoint_format import has_checkpoint
 from chase_escape_baselines.experiments import reproduce
 
@@ -98,8 +99,7 @@ def export_run_folder(folder: Path, target: Path, name: str, command: str, machi
         shutil.copytree(folder / row, target / row, ignore=shutil.ignore_patterns(*EXPORT_SKIP))
         if row in reproduce.ACTOR_CRITIC_ROWS:  # their defaults, not the CMA-ES preset, and their gradient updates
             settings = status.get("actor_critic_overrides", [])
-            config = folder / row / "run.json"
-            mode = json.loads(config.read_text())["config"].get("mode") if config.exists() else None
+            mode = read_run(folder / row)[1].mode if (folder / row / "run.json").exists() else None
             row_preset = (f"{run['algo']} defaults" + (f", {mode} mode" if mode else "")
                           + (f" + {', '.join(settings)}" if settings else ""))  # fmt: skip
             extra = {"updates": run["updates"]} if "updates" in run else {}

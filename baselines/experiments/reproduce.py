@@ -152,8 +152,6 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     for row in ACTOR_CRITIC_ROWS:
         if row not in wanted or status["runs"].get(row, {}).get("finished"):
             continue
-        # episodes as long in simulated time as the CMA-ES rows'
-        ac_steps = max(1, round(cfg.max_steps * cfg.action_repeat / ACTOR_CRITIC_REPEAT))
         if actor_critic_steps:
             limit = {
                 "total_steps": max(1, round(actor_critic_steps[row] * budget_scale)),
@@ -167,12 +165,21 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
             budget = status["runs"]["adversary"]["wall_clock_s"]
             limit = {"episodes": 0, "max_seconds": budget, "total_steps": 0}
             print(f"== {row}: {budget:.0f} s of training, as pi_adversary ({robot})", flush=True)
-        ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, action_repeat=ACTOR_CRITIC_REPEAT,
-                                 max_steps=ac_steps, mode=ACTOR_CRITIC_MODE, **limit)  # fmt: skip
-        ac = ac.override(list(actor_critic_overrides))
+        ac = actor_critic_config(row, robot, cfg, seed, limit, actor_critic_overrides)
         status["runs"][row] = _train(row, ac, out / row)
         _save_status(out, status)
     return status
+
+
+def actor_critic_config(row: str, robot: str, cmaes: Any, seed: int, limit: dict[str, Any],
+                        overrides: Sequence[str] = ()) -> Any:  # fmt: skip
+    """The config an actor-critic row trains with: its defaults on ``robot``, control at 50 Hz,
+    episodes as long in simulated time as the CMA-ES rows' (``cmaes``: their config),
+    ``ACTOR_CRITIC_MODE``, the budget fields ``limit``, then ``overrides`` (``FIELD=VALUE``)."""
+    steps = max(1, round(cmaes.max_steps * cmaes.action_repeat / ACTOR_CRITIC_REPEAT))
+    ac = dataclasses.replace(default_config(row), chaser=robot, seed=seed, action_repeat=ACTOR_CRITIC_REPEAT,
+                             max_steps=steps, mode=ACTOR_CRITIC_MODE, **limit)  # fmt: skip
+    return ac.override(list(overrides))
 
 
 def chaser_rows(out: str | Path, robot: str) -> list[paper_tables.ChaserEntry]:
