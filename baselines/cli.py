@@ -198,7 +198,8 @@ def _diagonal(items: list[str]) -> dict[str, str] | None:
 def _reproduce(args: argparse.Namespace) -> int:
     reproduce = _baselines_module("reproduce")
     rows = None if args.rows is None else comma_names(args.rows)
-    print(reproduce.reproduce(args.out, args.robot, args.episodes, args.budget_scale, args.set, args.seed, rows))
+    print(reproduce.reproduce(args.out, args.robot, args.episodes, args.budget_scale, args.set, args.seed, rows,
+                              args.actor_critic_steps))  # fmt: skip
     return 0
 
 
@@ -265,6 +266,21 @@ def positive_int(text: str) -> int:
 def comma_names(text: str) -> list[str]:
     """``"a, b,,c"`` -> ``["a", "b", "c"]``: a comma-separated option's names, blanks dropped."""
     return [name.strip() for name in text.split(",") if name.strip()]
+
+
+def row_steps(text: str) -> dict[str, int]:
+    """An argparse type: ``"maddpg=715000,matd3=671000"`` -> ``{"maddpg": 715000, "matd3": 671000}``,
+    each budget an integer >= 1, refused before any work starts."""
+    budgets = {}
+    for item in comma_names(text):
+        row, _, steps = item.partition("=")
+        try:
+            budgets[row.strip()] = positive_int(steps)
+        except argparse.ArgumentTypeError:
+            raise argparse.ArgumentTypeError(f"expected ROW=STEPS with STEPS >= 1, got {item!r}") from None
+    if not budgets:
+        raise argparse.ArgumentTypeError(f"expected ROW=STEPS,..., got {text!r}")
+    return budgets
 
 
 def positive_float(text: str) -> float:
@@ -382,6 +398,9 @@ def build_parser() -> argparse.ArgumentParser:
                               "maddpg, matd3; default: all); the tables cover every row trained in --out")  # fmt: skip
     rep_cmd.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                          help="override a field of every CMA-ES run's config")  # fmt: skip
+    rep_cmd.add_argument("--actor-critic-steps", type=row_steps, default=None, metavar="ROW=STEPS,...",
+                         help="give maddpg / matd3 a budget in env steps instead of pi_adversary's wall-clock "
+                              "(e.g. maddpg=715000,matd3=671000: what each reaches in that time)")  # fmt: skip
     rep_cmd.set_defaults(func=_reproduce)
 
     st = sub.add_parser("study", help="every reproduce row on several seeds; pooled, best-response tests; intervals")

@@ -112,6 +112,33 @@ def test_actor_critic_rows_take_a_budget_in_env_steps_and_their_own_settings(tmp
                             actor_critic_overrides=["num_env=3"])  # fmt: skip
 
 
+def test_reproduce_cli_gives_the_named_actor_critic_rows_env_steps_and_refuses_bad_budgets(tmp_path, capsys):
+    from chase_escape_baselines.cli import main
+
+    tiny = ["chase_iterations=1,1,1", "escape_iterations=1", "chaser_popsize=4", "escapee_popsize=4",
+            "chase_rollouts=1", "escapees_per_generation=2", "heldout_per_generation=1", "max_steps=50",
+            "eval_episodes=1", "executor=serial"]  # fmt: skip
+    common = ["reproduce", "--robot", "agile", "--episodes", "1", "--out", str(tmp_path), *(f"--set={t}" for t in tiny)]
+    for bad in ("maddpg", "maddpg=0", "maddpg=lots", ","):
+        with pytest.raises(SystemExit) as stop:
+            main([*common, "--rows", "adversary,maddpg", "--actor-critic-steps", bad])
+        assert stop.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--actor-critic-steps: expected ROW=STEPS" in err[0], err
+    assert main([*common, "--rows", "adversary,maddpg", "--actor-critic-steps", "dance=5"]) == 2
+    assert "actor_critic_steps: expected budgets of some of ['maddpg', 'matd3']" in capsys.readouterr().err
+    assert not (tmp_path / "adversary").exists()
+    assert main([*common, "--rows", "adversary,maddpg", "--actor-critic-steps", "maddpg=120"]) == 0
+    status = json.loads((tmp_path / "reproduce.json").read_text())
+    assert status["runs"]["maddpg"]["env_steps"] == 120 and status["actor_critic_steps"] == {"maddpg": 120}
+    config = json.loads((tmp_path / "maddpg" / "run.json").read_text())["config"]
+    assert (config["total_steps"], config["max_seconds"]) == (120, 0)
+    # a row the option does not name keeps pi_adversary's wall-clock
+    assert main([*common, "--rows", "matd3", "--actor-critic-steps", "maddpg=120"]) == 0
+    config = json.loads((tmp_path / "matd3" / "run.json").read_text())["config"]
+    assert config["total_steps"] == 0 and config["max_seconds"] == status["runs"]["adversary"]["wall_clock_s"]
+
+
 def test_the_cli_refuses_bad_scales_in_one_line(tmp_path, capsys):
     from chase_escape_baselines.cli import main
 

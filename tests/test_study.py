@@ -109,6 +109,14 @@ def test_the_budget_scale_applies_to_the_studys_preset():
     assert half.seed == 3 and half.escapee_forward
 
 
+def test_the_actor_critic_rows_env_step_budgets_and_batched_game_hold_for_the_robot_they_were_measured_on():
+    # measured on the agile chaser; a Laikago env step costs another time, so there they keep
+    # pi_adversary's wall-clock, and the Laikago has no batched game
+    assert study.actor_critic_steps("agile") == study.ACTOR_CRITIC_STEPS
+    assert study.actor_critic_overrides("agile") == study.ACTOR_CRITIC_OVERRIDES
+    assert study.actor_critic_steps("laikago") is None and study.actor_critic_overrides("laikago") == ()
+
+
 def test_export_copies_finished_rows_without_their_resume_state(tmp_path, export_results):
     out, dest = tmp_path / "study", tmp_path / "commit"
     rng = np.random.default_rng(1)

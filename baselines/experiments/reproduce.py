@@ -121,8 +121,9 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
               actor_critic_overrides: Sequence[str] = ()) -> dict[str, Any]:  # fmt: skip
     """Train every row that has not finished yet (module docstring); returns ``reproduce.json``.
     ``actor_critic_steps`` (``{"maddpg": n, ...}``) gives those rows a budget in env steps (scaled by
-    ``budget_scale``) instead of pi_adversary's wall-clock, so that a busy machine changes how long
-    they take, not what they learn, and falls that shorten episodes do not shorten it;
+    ``budget_scale``) instead of pi_adversary's wall-clock (a row it does not name keeps that), so
+    that a busy machine changes how long they take, not what they learn, and falls that shorten
+    episodes do not shorten it;
     ``actor_critic_overrides`` (``FIELD=VALUE``) are further settings of those rows (``num_envs=16``:
     the batched game). ``rows``: only these (names of ``CMAES_ROWS`` / ``ACTOR_CRITIC_ROWS``;
     ``None``: every row)."""
@@ -130,6 +131,9 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     wanted = set(known if rows is None else rows)
     if wanted - set(known) or not wanted:
         raise ValueError(f"rows: expected some of {list(known)}, got {list(rows or [])}")
+    if set(actor_critic_steps or ()) - set(ACTOR_CRITIC_ROWS):
+        raise ValueError(f"actor_critic_steps: expected budgets of some of {list(ACTOR_CRITIC_ROWS)}, "
+                         f"got {actor_critic_steps}")  # fmt: skip
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     status = _status(out)
@@ -152,7 +156,7 @@ def train_all(out: str | Path, robot: str = "agile", budget_scale: float = 1.0, 
     for row in ACTOR_CRITIC_ROWS:
         if row not in wanted or status["runs"].get(row, {}).get("finished"):
             continue
-        if actor_critic_steps:
+        if actor_critic_steps and row in actor_critic_steps:
             limit = {
                 "total_steps": max(1, round(actor_critic_steps[row] * budget_scale)),
                 "max_seconds": 0.0,
@@ -215,18 +219,19 @@ def run_tables(out: str | Path, robot: str, episodes: int = 100, executor: Any =
 
 
 def reproduce(out: str | Path, robot: str = "agile", episodes: int = 100, budget_scale: float = 1.0,
-              overrides: Sequence[str] = (), seed: int = 0, rows: Sequence[str] | None = None) -> str:  # fmt: skip
-    """:func:`train_all` (``rows``: only these), then :func:`run_tables` on the pool executor for
-    every row trained under ``out``; the printed report. The tables test against pi_adversary's
-    escapees, so ``rows`` without ``adversary`` is refused before any training unless ``out``
-    holds a trained pi_adversary."""
+              overrides: Sequence[str] = (), seed: int = 0, rows: Sequence[str] | None = None,
+              actor_critic_steps: dict[str, int] | None = None) -> str:  # fmt: skip
+    """:func:`train_all` (``rows``: only these; ``actor_critic_steps``: as there), then
+    :func:`run_tables` on the pool executor for every row trained under ``out``; the printed report.
+    The tables test against pi_adversary's escapees, so ``rows`` without ``adversary`` is refused
+    before any training unless ``out`` holds a trained pi_adversary."""
     from chase_escape.runtime.executors import make_executor
 
     if rows is not None and "adversary" not in rows and not (Path(out) / "adversary" / "chaser.npz").exists():
         raise ValueError(f"rows: the tables test every row against pi_adversary's ensemble and held-out escapees, "
                          f"and {out} has no trained adversary row; add 'adversary' to {list(rows)}")  # fmt: skip
     t0 = time.perf_counter()
-    status = train_all(out, robot, budget_scale, overrides, seed, rows=rows)
+    status = train_all(out, robot, budget_scale, overrides, seed, actor_critic_steps, rows=rows)
     executor = make_executor("pool", workers=status["cmaes_config"]["workers"])
     try:
         text = run_tables(out, robot, episodes, executor)

@@ -105,12 +105,19 @@ VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
 #: pi_adversary's 442.6 s of training (docs/results/agile_reproduction_360_seed1) with the settings
 #: below, both agents learning, the two measured side by side on the 2-core machine (docs/marl.md);
 #: fixed so that a busy machine changes the study's wall-clock, not its results, and so that falls,
-#: which shorten episodes, cannot shorten the budget
+#: which shorten episodes, cannot shorten the budget (measured on the agile chaser: on the Laikago
+#: these rows keep pi_adversary's wall-clock, ``actor_critic_steps``)
 ACTOR_CRITIC_STEPS = {"maddpg": 95_120, "matd3": 87_993}
 #: the actor-critic rows' settings beyond reproduce's on the agile chaser: 16 games side by side in
 #: the batched game (one actor forward for all, 16 transitions stored per step; updates per env step
 #: unchanged), and an evaluation every 10th round of 16 episodes
 ACTOR_CRITIC_OVERRIDES = ("num_envs=16", "eval_every=160")
+
+
+def actor_critic_steps(robot: str) -> dict[str, int] | None:
+    """``ACTOR_CRITIC_STEPS`` on the agile chaser, where they were measured; ``None`` (pi_adversary's
+    wall-clock, as ``reproduce``) on a robot whose env steps cost another time."""
+    return ACTOR_CRITIC_STEPS if robot == "agile" else None
 
 
 def actor_critic_overrides(robot: str) -> tuple[str, ...]:
@@ -232,7 +239,7 @@ def run_study(out: str | Path, robot: str = "agile", seeds: Sequence[int] = (0, 
     try:
         for seed in seeds:
             print(f"=== seed {seed}", flush=True)
-            reproduce.train_all(out / f"seed{seed}", robot, budget_scale, overrides, seed, ACTOR_CRITIC_STEPS,
+            reproduce.train_all(out / f"seed{seed}", robot, budget_scale, overrides, seed, actor_critic_steps(robot),
                                 actor_critic_overrides=actor_critic_overrides(robot))  # fmt: skip
             for name in variants if variant_seeds is None or seed in variant_seeds else ():
                 row, extra = VARIANTS[name]
