@@ -20,14 +20,25 @@ def make_env():
         env.close()
 
 
-@pytest.fixture(scope="session")
-def export_results():
-    """The repository's export tool (``tools/export_results.py``), which the package does not install."""
+def _load_script(relative: str):
+    """A repository script the package does not install (``tools/``, ``benchmarks/``), as a module."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "tools" / "export_results.py"
-    spec = importlib.util.spec_from_file_location("export_results", path)
+    path = Path(__file__).resolve().parents[1] / relative
+    spec = importlib.util.spec_from_file_location(path.stem, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture(scope="session")
+def load_script():
+    """:func:`_load_script`: ``load_script("benchmarks/learning_speed.py")``."""
+    return _load_script
+
+
+@pytest.fixture(scope="session")
+def export_results():
+    """The repository's export tool (``tools/export_results.py``)."""
+    return _load_script("tools/export_results.py")

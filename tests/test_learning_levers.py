@@ -440,19 +440,13 @@ def test_learning_speed_budget_in_simulation_steps(tmp_path):
 
 
 @pytest.mark.slow
-def test_learning_speed_tests_run_the_default_physics_unless_asked_for_the_trained_one():
+def test_learning_speed_tests_run_the_default_physics_unless_asked_for_the_trained_one(load_script):
     """The transfer check: a chaser trained with 10 solver iterations is tested in PyBullet's 50
     (``--trained-physics``: in its own 10), on real Laikago episodes."""
-    import importlib.util
-    from pathlib import Path
-
     from chase_escape.robots import chaser_dims
     from chase_escape.runtime.executors import SerialExecutor
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "learning_speed.py"
-    spec = importlib.util.spec_from_file_location("learning_speed", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("benchmarks/learning_speed.py")
 
     class Recording(SerialExecutor):  # the real serial executor, noting which physics each episode ran
         def __init__(self):

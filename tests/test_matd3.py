@@ -248,3 +248,15 @@ def test_target_actor_off_takes_the_current_actor_and_grad_clipping_bounds_each_
     # below Adam's eps (1e-8), so that the step all but vanishes
     assert moved(0.0, "free") == pytest.approx(1e-3, rel=0.05)
     assert moved(1e-12, "clipped") < 1e-6
+
+
+def test_time_to_catch_benchmark_evaluates_both_paths_at_the_same_env_steps_and_stops_at_target(tmp_path, load_script):
+    bench = load_script("benchmarks/marl_time_to_catch.py")
+    common = ["--seeds", "0", "--num-envs", "2", "--eval-every", "2", "--eval-episodes", "1", "--max-env-steps", "1200"]
+    bench.main(["--out", str(tmp_path / "any"), "--target", "0", *common])  # the first evaluation reaches 0 %
+    first = json.loads((tmp_path / "any" / "results.json").read_text())["results"]
+    assert [(r["num_envs"], r["reached"], r["env_steps"]) for r in first] == [(0, True, 400), (2, True, 400)]
+    bench.main(["--out", str(tmp_path / "none"), "--target", "101", *common])  # no evaluation reaches 101 %
+    never = json.loads((tmp_path / "none" / "results.json").read_text())["results"]
+    assert [(r["reached"], r["trained_env_steps"]) for r in never] == [(False, 1200), (False, 1200)]
+    assert "| batched, N = 2 | 0 | no (by 1200) | - | - | - |" in (tmp_path / "none" / "results.md").read_text()
