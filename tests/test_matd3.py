@@ -94,12 +94,14 @@ def test_learns_to_catch_a_fleeing_target_on_the_agile_chaser_without_falling(tm
         cfg = config_for(algo, chaser="agile", escapee_learns=False, escapee="test_flee_half_speed", mode="escape",
                          total_steps=40_000, num_envs=16, batch_size=128, eval_every=10**6, seed=0)  # fmt: skip
         tr = MATD3Trainer(algo, cfg, tmp_path / algo)
-        initial = tr.policies()["chaser"]
-        assert tr.train() is True and tr.state.steps == 40_000
-        test = {"chaser": "agile", "scenario": "learned", "mode": "chase", "max_steps": 1000, "action_repeat": 10}
-        before = evaluate(test, initial, "test_flee_half_speed", episodes=20, seed=123).summary
-        after = evaluate(test, tr.policies()["chaser"], "test_flee_half_speed", episodes=20, seed=123).summary
-        tr.close()
+        try:
+            initial = tr.policies()["chaser"]
+            assert tr.train() is True and tr.state.steps == 40_000
+            test = {"chaser": "agile", "scenario": "learned", "mode": "chase", "max_steps": 1000, "action_repeat": 10}
+            before = evaluate(test, initial, "test_flee_half_speed", episodes=20, seed=123).summary
+            after = evaluate(test, tr.policies()["chaser"], "test_flee_half_speed", episodes=20, seed=123).summary
+        finally:
+            tr.close()
     finally:
         unregister_escapee("test_flee_half_speed")
     assert after["catch_rate"] >= 50.0 and after["catch_rate"] >= before["catch_rate"] + 40.0
