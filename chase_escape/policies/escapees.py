@@ -153,7 +153,10 @@ class FleeEscapee:
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
         """:meth:`act` on every row of ``(N, 3)`` observations, bit for bit: twists ``(N, 2)``."""
         x, y = observations[:, 0].astype(np.float64), observations[:, 1].astype(np.float64)
-        away = wrap_angle(np.arctan2(y, x) + math.pi)
+        # math.atan2 row by row: numpy's vectorised arctan2 (SIMD on AVX-512 CPUs) may differ from
+        # libm's in the last bit, and the twist is not rounded to float32 afterwards
+        bearing = np.array([math.atan2(b, a) for a, b in zip(x.tolist(), y.tolist())], dtype=np.float64)
+        away = wrap_angle(bearing + math.pi)
         w = np.maximum(-self.limits.max_turn_rate, np.minimum(self.limits.max_turn_rate, self.gain * away))
         return np.stack((np.full(len(w), float(self.speed)), w), axis=1)
 
