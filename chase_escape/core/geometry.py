@@ -4,8 +4,8 @@ Everything here is plain ``math`` on floats: these run every control step, where
 per-call overhead on 2- and 3-vectors would dominate. The formulas the batched game also needs
 (:func:`wrap_angle`, :func:`unicycle_advance`) are written once over a math namespace ``xp``:
 :data:`SCALAR` (the ``math`` functions, on floats: the single env) or ``numpy`` (on arrays of
-episodes: the batched game), so each path evaluates the same expression with its own functions
-and keeps its results to the bit.
+episodes: the batched game), so each path evaluates the same expression with its own functions;
+numpy's vector kernels may round the last bit unlike ``math`` (``envs.batched``).
 """
 
 from __future__ import annotations

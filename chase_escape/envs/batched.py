@@ -17,8 +17,8 @@ distance and heading error (``core.geometry``), the catch test and both rewards
 the batch's own is the masking of finished rows and the per-row placement draws. The arithmetic
 is thus the single env's, operation for operation, but evaluated by numpy's vector kernels,
 which may round the last bit differently from the scalar ``math`` functions the single env uses
-(measured on the 2-core machine: ``hypot`` in about 0.5 % of calls, Python's being its own
-algorithm; ``sin``, ``cos``, ``exp`` and ``atan2`` agreed on 10^5 draws), and batched matrix
+(on the 2-core machine with AVX-512, of 10^5 draws: ``arctan2`` in 7.4 %, ``exp`` in 4.7 %,
+``hypot`` in 0.5 %, ``arctan`` in 0.14 %; ``sin``, ``cos`` and ``sqrt`` agree), and batched matrix
 products sum in another order than one matrix-vector product. So returns agree to about 1e-12,
 not bit for bit; catches, outcomes and lengths agree exactly (tested on every scenario in
 ``tests/test_batched.py``).
