@@ -58,9 +58,9 @@ def test_laikago_pool_matches_serial():
 
 @pytest.mark.slow
 def test_killed_pool_worker_does_not_lose_the_evaluation(policy):
-    # episode by episode (batched=False; batched, they could all end before the kill): 120 of 500
+    # episode by episode (batched=False; batched, they could all end before the kill): 480 of 500
     # steps take the workers several seconds after their start-up, and the kill comes 1.5 s in
-    episodes, env = 120, {**ENV, "max_steps": 500}
+    episodes, env = 480, {**ENV, "max_steps": 500}
     expected = _returns(evaluate(env, policy, ESCAPEES, episodes=episodes, batched=False))
     ex = ProcessExecutor(workers=2)
     killed = []
