@@ -16,6 +16,9 @@
 - ``chase-escape cross-eval --policy cone=runs/cone --policy adversary=runs/adv --adversaries
   runs/adv/ensemble``: the paper's Table I; ``chase-escape sine --policy ...``: Table II (top) and
   Fig. 6; ``chase-escape unseen --policy ... --escapees runs/adv/heldout``: Table II (bottom).
+- ``chase-escape best-response --policy adv=runs/adv --policy cone=runs/cone``: train fresh escapees
+  against each chaser alone and report how often they escape it (``--budget laikago`` for the
+  Laikago; resumable, row by row).
 - ``chase-escape reproduce --robot agile --out runs/repro``: train the paper's five chasers with
   equal budgets plus MADDPG and MATD3, then run the three tables (resumable).
 - ``chase-escape escapees``: list every escapee name (built-ins, registered, entry points).
@@ -180,6 +183,25 @@ def _paper_table(args: argparse.Namespace) -> int:
     markdown, js = tables.save_table(args.command.replace("-", "_"), result, args.out, note)
     print(markdown)
     print(f"results: {js}")
+    return 0
+
+
+def _best_response(args: argparse.Namespace) -> int:
+    tables, best = _baselines_module("paper_tables"), _baselines_module("best_response")
+    from chase_escape.runtime.executors import make_executor
+
+    chasers = [tables.chaser_entry(item) for item in args.policy]
+    if not chasers:
+        raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
+    robot = tables.table_robot(chasers, args.robot)
+    cfg = best.PRESETS[args.budget].override(args.set)
+    executor = make_executor(args.executor, workers=args.workers)
+    try:
+        result = best.best_response_table(chasers, robot, cfg, args.out, executor)
+    finally:
+        executor.close()
+    print(best.best_response_markdown(result))
+    print(f"results: {Path(args.out) / 'best_response.json'}")
     return 0
 
 
@@ -385,6 +407,23 @@ def build_parser() -> argparse.ArgumentParser:
                                help="held-out adversaries: a folder of .npz (a run's heldout/), an .npz or "
                                     "a name")  # fmt: skip
 
+    br_cmd = sub.add_parser("best-response", help="fresh escapees trained against each chaser alone: how often they "
+                            "escape it")  # fmt: skip
+    br_cmd.add_argument("--policy", action="append", default=[], metavar="LABEL=SPEC",
+                        help="a chaser row: LABEL=PATH (a policy .npz or a run folder) or 'pursuit' "
+                             "(repeat)")  # fmt: skip
+    br_cmd.add_argument("--robot", choices=sorted(CHASERS), help="chaser robot (default: the one the policies name)")
+    br_cmd.add_argument("--budget", choices=("study", "laikago", "smoke"), default="study",
+                        help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 100 iterations; "
+                             "laikago: 4 escapees, 25 iterations)")  # fmt: skip
+    br_cmd.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a field of the budget (escapees, popsize, iterations, test_episodes, "
+                             "seed, ...)")  # fmt: skip
+    br_cmd.add_argument("--out", default="runs/best_response", help="folder for best_response.json and .md")
+    br_cmd.add_argument("--executor", choices=EXECUTORS, default="pool")
+    br_cmd.add_argument("--workers", type=int, default=2)
+    br_cmd.set_defaults(func=_best_response)
+
     rep_cmd = sub.add_parser("reproduce", help="train the paper's chasers with equal budgets, then its tables")
     rep_cmd.add_argument("--robot", choices=("agile", "laikago"), default="agile")
     rep_cmd.add_argument("--out", default="runs/reproduce")
@@ -409,7 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--out", default="runs/study")
     st.add_argument("--episodes", type=positive_int, default=100, help="episodes per test and chaser")
     st.add_argument("--budget-scale", type=float, default=1.0, help="as reproduce's (0.02: the whole study in minutes)")
-    st.add_argument("--best-response", choices=("study", "smoke"), default="study",
+    st.add_argument("--best-response", choices=("study", "laikago", "smoke"), default="study",
                     help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 100 iterations)")  # fmt: skip
     st.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
     st.add_argument("--variants", default="", help="variants of a row beyond the paper to train and test too, "
@@ -427,7 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--seeds", default="0-1", help="study seeds to retrain on, e.g. 0-1")
     bc.add_argument("--out", default="runs/budget_curve")
     bc.add_argument("--episodes", type=positive_int, default=100, help="episodes per test and chaser")
-    bc.add_argument("--best-response", choices=("study", "smoke"), default="study",
+    bc.add_argument("--best-response", choices=("study", "laikago", "smoke"), default="study",
                     help="LearnToEscape budget per chaser (as the study's)")  # fmt: skip
     bc.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
     bc.add_argument("--train-only", action="store_true",
@@ -443,7 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
     _env_args(spaces, "cone")
     spaces.set_defaults(func=_spaces)
 
-    for cmd in (ev, esc, chs, tr, *table_cmds):
+    for cmd in (ev, esc, chs, tr, br_cmd, *table_cmds):
         cmd.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
                          help="import MODULE first (it may register escapees or chasers)")  # fmt: skip
     for cmd in sub.choices.values():  # every command, so that a new one cannot miss it
@@ -486,6 +525,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         if args.command == "train":
             hint = f"; the last checkpoint is kept, continue with: {_resume_command()}"
+        elif args.command == "best-response":  # it measures only the rows not yet in its file
+            hint = f"; every row measured is kept, continue with: chase-escape {' '.join(sys.argv[1:])}"
         elif args.command in ("reproduce", "study", "budget-curve"):  # they resume every unfinished run by themselves
             hint = f"; every run keeps its last checkpoint, continue with: chase-escape {' '.join(sys.argv[1:])}"
         else:

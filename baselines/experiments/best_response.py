@@ -11,12 +11,15 @@ included) is low. The budget is a :class:`BestResponseConfig`, the same for ever
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import json
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from chase_escape.core.checkpoint import atomic_write_bytes
 from chase_escape.core.scenarios import scenario_config
 from chase_escape.policies.escapees import MLPEscapee, NamedEscapee
 from chase_escape.policies.mlp import MLPPolicy
@@ -26,11 +29,16 @@ from chase_escape.runtime.evaluation import evaluate, resolve_chaser
 
 from ..cmaes.cma import CMAES
 from ..cmaes.escape import learn_to_escape_step
+from ..common.config import ConfigMixin
+
+if TYPE_CHECKING:
+    from .paper_tables import ChaserEntry
 
 
 @dataclass(frozen=True)
-class BestResponseConfig:
-    """LearnToEscape's budget per chaser and the test that follows (the same for every chaser)."""
+class BestResponseConfig(ConfigMixin):
+    """LearnToEscape's budget per chaser and the test that follows (the same for every chaser);
+    ``--set FIELD=VALUE`` overrides a field."""
 
     escapees: int = 8  # K fresh escapees per chaser
     popsize: int = 16
@@ -51,9 +59,12 @@ class BestResponseConfig:
                                  f"got {getattr(self, name)!r}")  # fmt: skip
 
 
-#: the study's budget, and a smoke size for tests
-PRESETS = {"study": BestResponseConfig(), "smoke": BestResponseConfig(escapees=2, popsize=8, iterations=6,
-                                                                        test_episodes=10)}  # fmt: skip
+#: the study's budget; the Laikago's: a Laikago rollout costs about 25x a kinematic chaser's (0.18 s
+#: of 2 cores for 4 s), so the study's budget would take 38 min per chaser, and half its escapees for
+#: a quarter of its iterations take 5 min (a weaker adversary: its escape rate is a lower bound of
+#: the study's); a smoke size for tests
+PRESETS = {"study": BestResponseConfig(), "laikago": BestResponseConfig(escapees=4, iterations=25),
+           "smoke": BestResponseConfig(escapees=2, popsize=8, iterations=6, test_episodes=10)}  # fmt: skip
 
 
 def _escapee(params: np.ndarray | None, cfg: BestResponseConfig, k: int) -> MLPPolicy:
@@ -113,4 +124,72 @@ def exploitability(chaser: Any, env_kwargs: dict[str, Any], cfg: BestResponseCon
     return result
 
 
-__all__ = ["PRESETS", "BestResponseConfig", "escape_rate", "exploitability", "train_best_responses"]
+def entry_exploitability(entry: ChaserEntry, robot: str, cfg: BestResponseConfig, executor: Any) -> dict[str, Any]:
+    """:func:`exploitability` of a table row: its policy on ``robot`` at the control rate it was
+    trained at."""
+    kwargs = entry.env_kwargs("sine", robot)
+    return exploitability(entry.spec, {"chaser": kwargs["chaser"], "action_repeat": kwargs["action_repeat"]},
+                          cfg, executor)  # fmt: skip
+
+
+def best_response_table(chasers: Sequence[ChaserEntry], robot: str, cfg: BestResponseConfig, out: str | Path,
+                        executor: Any) -> dict[str, Any]:  # fmt: skip
+    """``chase-escape best-response``: each chaser's :func:`entry_exploitability`, one row after
+    another, with the same budget and seeds for every row. ``<out>/best_response.json`` and ``.md``
+    are rewritten atomically after each row, so a stopped run loses at most the row in progress and
+    a rerun measures only the rows not yet in the file (a file made with another budget or robot,
+    or a label that names another policy, is refused)."""
+    out = Path(out)
+    path = out / "best_response.json"
+    budget = json.loads(json.dumps(asdict(cfg)))
+    result: dict[str, Any] = {"robot": robot, "budget": budget, "rows": {}}
+    if path.exists():
+        saved = json.loads(path.read_text())
+        for key in ("robot", "budget"):
+            if saved.get(key) != result[key]:
+                raise ValueError(f"{path}: measured with {key} {saved.get(key)!r}, asked for {result[key]!r}; "
+                                 "give another --out or the same settings")  # fmt: skip
+        result = saved
+    for entry in chasers:
+        done = result["rows"].get(entry.label)
+        if done is not None:
+            if done["spec"] != entry.spec:
+                raise ValueError(f"chaser {entry.label!r}: {path} holds it as {done['spec']!r}, asked for "
+                                 f"{entry.spec!r}; give it another label or another --out")  # fmt: skip
+            continue
+        measured = entry_exploitability(entry, robot, cfg, executor)
+        falls = [e["fall_rate"] for e in measured["per_escapee"]]
+        result["rows"][entry.label] = {"spec": entry.spec, "escape_rate": measured["escape_rate"],
+                                       "fall_rate": float(np.mean(falls)),
+                                       "per_escapee": measured["per_escapee"]}  # fmt: skip
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, json.dumps(result, indent=1).encode())
+        atomic_write_bytes(out / "best_response.md", (best_response_markdown(result) + "\n").encode())
+    return result
+
+
+def best_response_markdown(result: dict[str, Any]) -> str:
+    """The rows of :func:`best_response_table` as a table, their budget under it."""
+    lines = ["| chaser | best-response escape % (lower is better) | falls % | not caught, per escapee % |",
+             "|---|---|---|---|"]  # fmt: skip
+    for label, row in result["rows"].items():
+        per = ", ".join(f"{e['not_caught']:.0f}" for e in row["per_escapee"])
+        lines.append(f"| {label} | {row['escape_rate']:.1f} | {row['fall_rate']:.1f} | {per} |")
+    b = result["budget"]
+    lines.append(f"\n{result['robot']}; per chaser {b['escapees']} fresh escapees, CMA-ES population "
+                 f"{b['popsize']}, {b['iterations']} iterations of {b['train_seconds']:g}-s escape-mode rollouts "
+                 f"(catch at {b['d_min']} m), then {b['test_episodes']} held-out-test episodes against each; "
+                 f"seed {b['seed']}.")  # fmt: skip
+    return "\n".join(lines)
+
+
+__all__ = [
+    "PRESETS",
+    "BestResponseConfig",
+    "best_response_markdown",
+    "best_response_table",
+    "entry_exploitability",
+    "escape_rate",
+    "exploitability",
+    "train_best_responses",
+]

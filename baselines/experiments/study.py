@@ -41,7 +41,7 @@ from chase_escape.core.checkpoint import atomic_write_bytes
 from chase_escape.core.scenarios import Sine
 
 from . import paper_tables, reproduce, statistics
-from .best_response import PRESETS, BestResponseConfig, exploitability
+from .best_response import PRESETS, BestResponseConfig, entry_exploitability
 
 #: the aggregate's metrics: higher is better for each (the probability of improvement reads so)
 METRICS = {
@@ -137,9 +137,7 @@ def best_response_test(entry: paper_tables.ChaserEntry, robot: str, seed: int, b
                        executor: Any) -> dict[str, Any]:  # fmt: skip
     """``br``'s fresh escapees trained against this chaser alone (their seeds offset by ``seed``)
     and the rate at which they escape it (:func:`.best_response.exploitability`)."""
-    kwargs = entry.env_kwargs("sine", robot)
-    return exploitability(entry.spec, {"chaser": kwargs["chaser"], "action_repeat": kwargs["action_repeat"]},
-                          dataclasses.replace(br, seed=br.seed + seed), executor)  # fmt: skip
+    return entry_exploitability(entry, robot, dataclasses.replace(br, seed=br.seed + seed), executor)
 
 
 def evaluate_own(entry: paper_tables.ChaserEntry, robot: str, seed: int, heldout: list[str], episodes: int,
