@@ -23,8 +23,10 @@ def test_each_row_is_measured_once_and_a_rerun_measures_only_the_new_ones(tmp_pa
     rows = _rows(tmp_path)
     for row in rows.values():
         assert row["escape_rate"] == sum(e["not_caught"] for e in row["per_escapee"]) / len(row["per_escapee"])
+        assert row["wall_clock_s"] > 0.0
     # every row plays the same seeds: the same chaser gets the same escapees and the same episodes
     assert rows["twin"]["per_escapee"] == rows["pursuit"]["per_escapee"]
+    assert rows["twin"]["fall_rate"] == rows["pursuit"]["fall_rate"]
     assert "| twin |" in (tmp_path / "best_response.md").read_text()
 
     saved = json.loads((tmp_path / "best_response.json").read_text())

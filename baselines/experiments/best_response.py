@@ -12,6 +12,7 @@ included) is low. The budget is a :class:`BestResponseConfig`, the same for ever
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -138,7 +139,7 @@ def best_response_table(chasers: Sequence[ChaserEntry], robot: str, cfg: BestRes
     another, with the same budget and seeds for every row. ``<out>/best_response.json`` and ``.md``
     are rewritten atomically after each row, so a stopped run loses at most the row in progress and
     a rerun measures only the rows not yet in the file (a file made with another budget or robot,
-    or a label that names another policy, is refused)."""
+    or a label that names another policy, is refused). Each row keeps its wall-clock."""
     out = Path(out)
     path = out / "best_response.json"
     budget = json.loads(json.dumps(asdict(cfg)))
@@ -157,11 +158,12 @@ def best_response_table(chasers: Sequence[ChaserEntry], robot: str, cfg: BestRes
                 raise ValueError(f"chaser {entry.label!r}: {path} holds it as {done['spec']!r}, asked for "
                                  f"{entry.spec!r}; give it another label or another --out")  # fmt: skip
             continue
+        start = time.monotonic()
         measured = entry_exploitability(entry, robot, cfg, executor)
         falls = [e["fall_rate"] for e in measured["per_escapee"]]
         result["rows"][entry.label] = {"spec": entry.spec, "escape_rate": measured["escape_rate"],
-                                       "fall_rate": float(np.mean(falls)),
-                                       "per_escapee": measured["per_escapee"]}  # fmt: skip
+                                       "fall_rate": float(np.mean(falls)), "per_escapee": measured["per_escapee"],
+                                       "wall_clock_s": round(time.monotonic() - start, 1)}  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(path, json.dumps(result, indent=1).encode())
         atomic_write_bytes(out / "best_response.md", (best_response_markdown(result) + "\n").encode())
