@@ -62,8 +62,8 @@ class BestResponseConfig(ConfigMixin):
 
 #: the study's budget; the Laikago's: a 4-s Laikago rollout takes about 0.18 s of 2 cores, so the
 #: study's budget would take 38 min per chaser, and half its escapees for a quarter of its
-#: iterations take 5 min (a weaker adversary: its escape rate is a lower bound of the study's); a
-#: smoke size for tests
+#: iterations take 6-9 min beside a training run (a weaker adversary: its escape rate is a lower
+#: bound of the study's); a smoke size for tests
 PRESETS = {"study": BestResponseConfig(), "laikago": BestResponseConfig(escapees=4, iterations=25),
            "smoke": BestResponseConfig(escapees=2, popsize=8, iterations=6, test_episodes=10)}  # fmt: skip
 
