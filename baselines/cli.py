@@ -59,6 +59,19 @@ PRESET_HELP = (
 )
 
 
+#: ``experiments.best_response.PRESETS``' names, spelled out so that ``--help`` imports no trainer
+BEST_RESPONSE_BUDGETS = ("study", "laikago", "smoke")
+
+
+def _chaser_row_args(cmd: argparse.ArgumentParser) -> None:
+    """The options of a command that tests saved chasers: its rows, their robot, the executor."""
+    cmd.add_argument("--policy", action="append", default=[], metavar="LABEL=SPEC",
+                     help="a chaser row: LABEL=PATH (a policy .npz or a run folder) or 'pursuit' (repeat)")  # fmt: skip
+    cmd.add_argument("--robot", choices=sorted(CHASERS), help="chaser robot (default: the one the policies name)")
+    cmd.add_argument("--executor", choices=EXECUTORS, default="pool")
+    cmd.add_argument("--workers", type=int, default=2)
+
+
 def _env_args(cmd: argparse.ArgumentParser, scenario: str) -> None:
     cmd.add_argument("--chaser", choices=sorted(CHASERS), default="unicycle")
     cmd.add_argument("--scenario", choices=sorted(SCENARIOS), default=scenario)
@@ -157,13 +170,19 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _chaser_entries(tables, items: list[str]) -> list:
+    """The ``--policy`` rows of a table or best-response command, at least one."""
+    chasers = [tables.chaser_entry(item) for item in items]
+    if not chasers:
+        raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
+    return chasers
+
+
 def _paper_table(args: argparse.Namespace) -> int:
     tables = _baselines_module("paper_tables")
     from chase_escape.runtime.executors import make_executor
 
-    chasers = [tables.chaser_entry(item) for item in args.policy]
-    if not chasers:
-        raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
+    chasers = _chaser_entries(tables, args.policy)
     executor = make_executor(args.executor, workers=args.workers)
     note = ""
     try:
@@ -190,9 +209,7 @@ def _best_response(args: argparse.Namespace) -> int:
     tables, best = _baselines_module("paper_tables"), _baselines_module("best_response")
     from chase_escape.runtime.executors import make_executor
 
-    chasers = [tables.chaser_entry(item) for item in args.policy]
-    if not chasers:
-        raise ValueError("--policy: expected at least one chaser (LABEL=PATH, a run folder or 'pursuit')")
+    chasers = _chaser_entries(tables, args.policy)
     robot = tables.table_robot(chasers, args.robot)
     cfg = best.PRESETS[args.budget].override(args.set)
     executor = make_executor(args.executor, workers=args.workers)
@@ -382,14 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
     table_cmds = []
     for name, help_text in tables.items():
         cmd = sub.add_parser(name, help=help_text, description=help_text)
-        cmd.add_argument("--policy", action="append", default=[], metavar="LABEL=SPEC",
-                         help="a chaser row: LABEL=PATH (a policy .npz or a run folder) or 'pursuit' "
-                              "(repeat)")  # fmt: skip
-        cmd.add_argument("--robot", choices=sorted(CHASERS), help="chaser robot (default: the one the policies name)")
+        _chaser_row_args(cmd)
         cmd.add_argument("--episodes", type=positive_int, default=100, help="episodes per table entry (paper: 100)")
         cmd.add_argument("--out", default=f"runs/{name}", help="folder for the JSON and markdown (and PNG)")
-        cmd.add_argument("--executor", choices=EXECUTORS, default="pool")
-        cmd.add_argument("--workers", type=int, default=2)
         cmd.set_defaults(func=_paper_table)
         table_cmds.append(cmd)
     table_cmds[0].add_argument("--adversaries", action="append", required=True, metavar="ESCAPEES",
@@ -409,19 +421,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     br_cmd = sub.add_parser("best-response", help="fresh escapees trained against each chaser alone: how often they "
                             "escape it")  # fmt: skip
-    br_cmd.add_argument("--policy", action="append", default=[], metavar="LABEL=SPEC",
-                        help="a chaser row: LABEL=PATH (a policy .npz or a run folder) or 'pursuit' "
-                             "(repeat)")  # fmt: skip
-    br_cmd.add_argument("--robot", choices=sorted(CHASERS), help="chaser robot (default: the one the policies name)")
-    br_cmd.add_argument("--budget", choices=("study", "laikago", "smoke"), default="study",
+    _chaser_row_args(br_cmd)
+    br_cmd.add_argument("--budget", choices=BEST_RESPONSE_BUDGETS, default="study",
                         help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 100 iterations; "
                              "laikago: 4 escapees, 25 iterations)")  # fmt: skip
     br_cmd.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="override a field of the budget (escapees, popsize, iterations, test_episodes, "
                              "seed, ...)")  # fmt: skip
     br_cmd.add_argument("--out", default="runs/best_response", help="folder for best_response.json and .md")
-    br_cmd.add_argument("--executor", choices=EXECUTORS, default="pool")
-    br_cmd.add_argument("--workers", type=int, default=2)
     br_cmd.set_defaults(func=_best_response)
 
     rep_cmd = sub.add_parser("reproduce", help="train the paper's chasers with equal budgets, then its tables")
@@ -448,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--out", default="runs/study")
     st.add_argument("--episodes", type=positive_int, default=100, help="episodes per test and chaser")
     st.add_argument("--budget-scale", type=float, default=1.0, help="as reproduce's (0.02: the whole study in minutes)")
-    st.add_argument("--best-response", choices=("study", "laikago", "smoke"), default="study",
+    st.add_argument("--best-response", choices=BEST_RESPONSE_BUDGETS, default="study",
                     help="LearnToEscape budget per chaser (study: 8 escapees, pop. 16, 100 iterations)")  # fmt: skip
     st.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
     st.add_argument("--variants", default="", help="variants of a row beyond the paper to train and test too, "
@@ -466,7 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--seeds", default="0-1", help="study seeds to retrain on, e.g. 0-1")
     bc.add_argument("--out", default="runs/budget_curve")
     bc.add_argument("--episodes", type=positive_int, default=100, help="episodes per test and chaser")
-    bc.add_argument("--best-response", choices=("study", "laikago", "smoke"), default="study",
+    bc.add_argument("--best-response", choices=BEST_RESPONSE_BUDGETS, default="study",
                     help="LearnToEscape budget per chaser (as the study's)")  # fmt: skip
     bc.add_argument("--workers", type=positive_int, default=2, help="pool workers for the evaluations")
     bc.add_argument("--train-only", action="store_true",

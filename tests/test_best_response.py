@@ -7,7 +7,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from chase_escape_baselines.cli import main
+from chase_escape_baselines.cli import BEST_RESPONSE_BUDGETS, main
+from chase_escape_baselines.experiments.best_response import PRESETS
 
 TINY = ["--robot", "agile", "--budget", "smoke", "--set", "escapees=1", "--set", "iterations=2",
         "--set", "test_episodes=4"]  # fmt: skip
@@ -53,3 +54,7 @@ def test_a_file_of_another_budget_or_a_relabelled_row_is_refused_in_one_line(tmp
     assert main(["best-response", "--policy", "pursuit", *TINY, "--set", "iterations=0", "--out", str(tmp_path)]) == 2
     assert "iterations: expected an integer >= 1, got 0" in capsys.readouterr().err
     assert list(_rows(tmp_path)) == ["pursuit"]  # the refused runs left the file as it was
+
+
+def test_the_command_line_offers_every_budget_preset():
+    assert BEST_RESPONSE_BUDGETS == tuple(PRESETS)

@@ -142,7 +142,7 @@ def best_response_table(chasers: Sequence[ChaserEntry], robot: str, cfg: BestRes
     or a label that names another policy, is refused). Each row keeps its wall-clock."""
     out = Path(out)
     path = out / "best_response.json"
-    budget = json.loads(json.dumps(asdict(cfg)))
+    budget = json.loads(json.dumps(asdict(cfg)))  # as the file holds it (tuples as lists), to compare
     result: dict[str, Any] = {"robot": robot, "budget": budget, "rows": {}}
     if path.exists():
         saved = json.loads(path.read_text())
